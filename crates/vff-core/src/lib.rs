@@ -1,0 +1,49 @@
+//! # vff-core
+//!
+//! The algorithm core of **vff**: Borenstein & Koren's Virtual Force Field (VFF) method for a
+//! target-oriented, obstacle-avoiding differential-drive robot with one rotating ultrasonic
+//! rangefinder.
+//!
+//! Everything here is `#![no_std]` + `alloc`; the `std` feature (on by default) only adds
+//! conveniences such as `std::error::Error` impls. The core does no I/O and reads no clock:
+//! time always comes in as an argument.
+//!
+//! **Units are SI everywhere**: metres, seconds, radians (angles counter-clockwise from the
+//! world x axis), metres per second and radians per second. Forces are in the VFF's own
+//! arbitrary force units (`Fcr`, `Fct`).
+//!
+//! The pieces, in the order data flows through them:
+//! - [`math`]: [`math::Pose2`], angle wrapping, the shortest rotational difference.
+//! - [`grid`]: the certainty (histogram) grid with the HIMM update.
+//! - [`readings`]: the reading table of the last range in each scan direction.
+//! - [`schedule`]: which bearings the single turret-mounted sonar measures each cycle.
+//! - [`vff`]: repulsive, attractive and resultant forces.
+//! - [`control`]: steering and speed law producing a [`control::Command`].
+//! - [`kinematics`]: the unicycle model, differential-drive wheel mapping, odometry.
+//! - [`ode`]: the adaptive Bogacki–Shampine RK23 integrator (MATLAB `ode23` semantics).
+//! - [`navigator`]: the one type that composes all of the above per reading.
+#![no_std]
+#![warn(missing_docs)]
+#![cfg_attr(test, allow(clippy::std_instead_of_core))]
+
+extern crate alloc;
+#[cfg(feature = "std")]
+extern crate std;
+#[cfg(all(test, not(feature = "std")))]
+extern crate std;
+
+pub mod control;
+pub mod error;
+pub mod grid;
+pub mod kinematics;
+pub mod math;
+pub mod navigator;
+pub mod ode;
+pub mod readings;
+pub mod schedule;
+pub mod sonar;
+pub mod vff;
+pub mod world;
+
+pub use error::ParamError;
+pub use math::{Pose2, Vec2};
