@@ -20,7 +20,11 @@ pub struct ParamError {
 impl ParamError {
     /// Build an error for parameter `name` with the rejected `value`.
     pub const fn new(name: &'static str, value: f64, allowed: &'static str) -> Self {
-        Self { name, value, allowed }
+        Self {
+            name,
+            value,
+            allowed,
+        }
     }
 }
 
@@ -34,8 +38,7 @@ impl fmt::Display for ParamError {
     }
 }
 
-#[cfg(feature = "std")]
-impl std::error::Error for ParamError {}
+impl core::error::Error for ParamError {}
 
 /// Check that `value` is finite and strictly positive.
 pub fn positive(name: &'static str, value: f64) -> Result<f64, ParamError> {

@@ -22,6 +22,15 @@
 //! - [`kinematics`]: the unicycle model, differential-drive wheel mapping, odometry.
 //! - [`ode`]: the adaptive Bogacki–Shampine RK23 integrator (MATLAB `ode23` semantics).
 //! - [`navigator`]: the one type that composes all of the above per reading.
+//!
+//! And the simulator around it:
+//! - [`world`]: obstacles as parry shapes (static and moving) with BVH ray casts;
+//! - [`sonar`]: the SRF-08-like sensor model and the seeded RNG;
+//! - [`rosmap`]: ROS `map_server` maps (parsing only; the caller reads the files);
+//! - [`sim`]: the closed loop, sampled (the robot as built) or continuous (the paper's
+//!   `ode23` model); [`metrics`]: the outcome and metrics of a run;
+//! - `scenario` (feature `serde`): the TOML scenario format and the built-in scenarios;
+//! - `record` (feature `mcap`): Foxglove-viewable MCAP run logs.
 #![no_std]
 #![warn(missing_docs)]
 #![cfg_attr(test, allow(clippy::std_instead_of_core))]
@@ -41,9 +50,7 @@ pub mod navigator;
 pub mod ode;
 pub mod readings;
 pub mod schedule;
-pub mod sonar;
 pub mod vff;
-pub mod world;
 
 pub use error::ParamError;
 pub use math::{Pose2, Vec2};

@@ -1,1 +1,496 @@
-//! (in progress)
+//! The robot's brain: the one type that composes the reading table, the certainty grid, the
+//! scan schedule, the VFF force and the controller.
+//!
+//! Both the simulator and the robot loop drive exactly this type; neither re-implements the
+//! per-reading logic. The protocol is:
+//!
+//! 1. ask [`Navigator::next_angle`] where to point the sonar (robot-frame turret angle);
+//! 2. take the reading and hand it over with the pose and time it was taken
+//!    ([`Navigator::on_reading`]): the grid gets its HIMM update along the beam axis, the
+//!    reading table its slot, and when the cycle's last reading is in, the next cycle is
+//!    planned (full circle or targeted about the target bearing);
+//! 3. whenever the drive wants a new command, call [`Navigator::command`] with the current
+//!    pose: it forms the VFF force and runs the steering and speed law.
+//!
+//! Time always comes in as an argument (seconds on any monotonic clock); the navigator never
+//! reads a clock and never allocates after construction.
+
+use crate::control::{Command, Controller, ControllerParams};
+use crate::error::{ParamError, positive};
+use crate::grid::{CertaintyGrid, GridConfig};
+use crate::math::{Pose2, Vec2, angle_diff, atan2};
+use crate::readings::{ReadingConfig, ReadingTable};
+use crate::schedule::{CycleKind, ScanSchedule, ScheduleConfig, SensorLayout};
+use crate::vff::{self, Forces, VffParams};
+
+/// Everything a [`Navigator`] is built from.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct NavigatorConfig {
+    /// The certainty grid.
+    pub grid: GridConfig,
+    /// The reading table.
+    pub readings: ReadingConfig,
+    /// The scan schedule and sensor timing.
+    pub schedule: ScheduleConfig,
+    /// One rotating sonar, or a fixed ring.
+    pub layout: SensorLayoutConfig,
+    /// VFF force parameters.
+    pub vff: VffParams,
+    /// Steering and speed law.
+    pub controller: ControllerParams,
+}
+
+/// The sensor layout and its range limit, as the navigator needs them.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SensorLayoutConfig {
+    /// Rotating turret or ring.
+    pub layout: SensorLayout,
+    /// The sensor's maximum range, m: a reading without echo clears the grid up to here, and
+    /// a range beyond it counts as no echo. Default 6.0 (SRF-08).
+    pub max_range: f64,
+}
+
+impl Default for SensorLayoutConfig {
+    fn default() -> Self {
+        Self {
+            layout: SensorLayout::Rotating,
+            max_range: 6.0,
+        }
+    }
+}
+
+/// One range reading, as handed to [`Navigator::on_reading`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Reading {
+    /// The robot's pose when the reading was taken (the sonar sits at the robot's centre).
+    pub pose: Pose2,
+    /// When it was taken, s.
+    pub time: f64,
+    /// Sensor angle in the robot frame, rad (0 = straight ahead).
+    pub angle: f64,
+    /// Measured range to the first echo, m; `None` = no echo within the maximum range.
+    pub range: Option<f64>,
+}
+
+/// What [`Navigator::on_reading`] did with a reading.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ReadingOutcome {
+    /// The reading was stored; the cycle goes on.
+    Stored,
+    /// The reading was the last of its cycle; the next cycle is planned.
+    CycleComplete,
+}
+
+/// The navigator. See the [module docs](self).
+#[derive(Debug, Clone)]
+pub struct Navigator {
+    grid: CertaintyGrid,
+    table: ReadingTable,
+    schedule: ScanSchedule,
+    controller: Controller,
+    vff: VffParams,
+    max_range: f64,
+    target: Vec2,
+    cycle: u64,
+    kind: CycleKind,
+    index: usize,
+    turret: f64,
+    forces: Forces,
+    readings: u64,
+    last_time: Option<f64>,
+}
+
+impl Navigator {
+    /// Build a navigator for a robot starting at `start` and heading for `target` (m).
+    /// Every parameter is validated; the error names the offending key.
+    ///
+    /// ```
+    /// use vff_core::navigator::{Navigator, NavigatorConfig, Reading};
+    /// use vff_core::{Pose2, Vec2};
+    /// let mut nav = Navigator::new(NavigatorConfig::default(), Pose2::new(1.0, 1.0, 0.0),
+    ///     Vec2::new(4.0, 1.0)).unwrap();
+    /// let pose = Pose2::new(1.0, 1.0, 0.0);
+    /// // The first cycle is a full scan of 10 readings; nothing echoes.
+    /// for k in 0..10 {
+    ///     let angle = nav.next_angle();
+    ///     nav.on_reading(Reading { pose, time: 0.1 * k as f64, angle, range: None }).unwrap();
+    /// }
+    /// let cmd = nav.command(pose, 1.0);
+    /// assert!(cmd.v > 0.0 && cmd.omega.abs() < 1e-12); // straight at the target
+    /// ```
+    pub fn new(config: NavigatorConfig, start: Pose2, target: Vec2) -> Result<Self, ParamError> {
+        check_pose("robot.start", start)?;
+        check_point("target.position", target)?;
+        let max_range = positive("sensor.max_range", config.layout.max_range)?;
+        let grid = CertaintyGrid::new(config.grid)?;
+        let table = ReadingTable::new(config.readings)?;
+        let mut schedule = ScanSchedule::new(config.schedule, config.layout.layout)?;
+        let controller = Controller::new(config.controller)?;
+        config.vff.validate()?;
+        let tb = target_bearing(start, target);
+        let kind = schedule.plan(0, tb, 0.0).kind;
+        Ok(Self {
+            grid,
+            table,
+            schedule,
+            controller,
+            vff: config.vff,
+            max_range,
+            target,
+            cycle: 0,
+            kind,
+            index: 0,
+            turret: 0.0,
+            forces: Forces::default(),
+            readings: 0,
+            last_time: None,
+        })
+    }
+
+    /// The target, m.
+    pub fn target(&self) -> Vec2 {
+        self.target
+    }
+
+    /// Head for a new target: the arrival latch is released; the map is kept.
+    pub fn set_target(&mut self, target: Vec2) -> Result<(), ParamError> {
+        check_point("target.position", target)?;
+        self.target = target;
+        self.controller.reset();
+        Ok(())
+    }
+
+    /// Where to point the sonar for the next reading: robot-frame angle, rad, in `(-pi, pi]`.
+    pub fn next_angle(&self) -> f64 {
+        self.schedule
+            .planned()
+            .get(self.index)
+            .copied()
+            .unwrap_or(self.turret)
+    }
+
+    /// The angles of the current cycle, in order.
+    pub fn cycle_angles(&self) -> &[f64] {
+        self.schedule.planned()
+    }
+
+    /// Index of the next reading within the current cycle.
+    pub fn reading_index(&self) -> usize {
+        self.index
+    }
+
+    /// The current cycle number (0-based) and its kind.
+    pub fn cycle(&self) -> (u64, CycleKind) {
+        (self.cycle, self.kind)
+    }
+
+    /// Readings taken so far.
+    pub fn readings_taken(&self) -> u64 {
+        self.readings
+    }
+
+    /// Where the turret was last pointed (the angle of the last reading), rad.
+    pub fn turret_angle(&self) -> f64 {
+        self.turret
+    }
+
+    /// Time the rest of the current cycle will take from the turret's present angle, s.
+    pub fn remaining_cycle_time(&self) -> f64 {
+        let rest = self.schedule.planned().get(self.index..).unwrap_or(&[]);
+        self.schedule.cycle_duration(rest, self.turret)
+    }
+
+    /// Time to move the turret to the next angle and range there, s (for a ring, one ranging
+    /// fires the whole ring, so each of its readings is reported at the same time).
+    pub fn next_reading_time(&self) -> f64 {
+        match self.schedule.layout() {
+            SensorLayout::Ring { .. } => 0.0,
+            SensorLayout::Rotating => {
+                let c = self.schedule.config();
+                c.turret_move_time(self.turret, self.next_angle()) + c.ranging_time
+            }
+        }
+    }
+
+    /// Take in one reading. The grid gets the HIMM update along the beam axis (a no-echo
+    /// reading, or one beyond the maximum range, only clears), the reading table stores it,
+    /// and after the cycle's last reading the next cycle is planned from `reading.pose`.
+    ///
+    /// A reading with a non-finite pose or time, or a negative or NaN range, is rejected with
+    /// an error and changes nothing.
+    pub fn on_reading(&mut self, reading: Reading) -> Result<ReadingOutcome, ParamError> {
+        check_pose("reading.pose", reading.pose)?;
+        if !reading.time.is_finite() {
+            return Err(ParamError::new(
+                "reading.time",
+                reading.time,
+                "a finite time in seconds",
+            ));
+        }
+        if !reading.angle.is_finite() {
+            return Err(ParamError::new(
+                "reading.angle",
+                reading.angle,
+                "a finite angle in radians",
+            ));
+        }
+        let range = match reading.range {
+            Some(r) if r.is_nan() || r < 0.0 => {
+                return Err(ParamError::new(
+                    "reading.range",
+                    r,
+                    "a range >= 0 in metres, or no echo",
+                ));
+            }
+            Some(r) if r > self.max_range => None,
+            other => other,
+        };
+        let origin = reading.pose.position();
+        let bearing = reading.pose.theta + reading.angle;
+        self.grid.apply_decay(reading.time);
+        self.grid.update_ray(origin, bearing, range, self.max_range);
+        self.table.record(origin, bearing, range, reading.time);
+        self.turret = reading.angle;
+        self.readings += 1;
+        self.index += 1;
+        if self.index < self.schedule.planned().len() {
+            return Ok(ReadingOutcome::Stored);
+        }
+        self.cycle += 1;
+        self.index = 0;
+        self.table.begin_cycle();
+        let tb = target_bearing(reading.pose, self.target);
+        self.kind = self.schedule.plan(self.cycle, tb, self.turret).kind;
+        Ok(ReadingOutcome::CycleComplete)
+    }
+
+    /// The drive command for a robot at `pose` at time `time` (s). Forms the VFF force from
+    /// the grid and/or the reading table and runs the controller; `dt` for the steering
+    /// filter is the time since the previous call. Until the first cycle (a full scan, or
+    /// the whole ring) is complete the command is [`Command::STOP`]: the robot does not
+    /// drive blind.
+    pub fn command(&mut self, pose: Pose2, time: f64) -> Command {
+        if self.cycle == 0 {
+            // No full picture yet: a robot that drives before its first full scan is blind
+            // in every direction it has not looked.
+            self.last_time = Some(time);
+            return Command::STOP;
+        }
+        self.forces = vff::forces(&self.vff, &self.grid, &self.table, pose, self.target, time);
+        let dt = self.last_time.map_or(0.0, |t0| time - t0);
+        self.last_time = Some(time);
+        self.controller.update(pose, self.target, &self.forces, dt)
+    }
+
+    /// The forces of the last [`Navigator::command`].
+    pub fn forces(&self) -> &Forces {
+        &self.forces
+    }
+
+    /// Whether the robot has arrived (latched; see [`crate::control`]).
+    pub fn arrived(&self) -> bool {
+        self.controller.arrived()
+    }
+
+    /// The certainty grid.
+    pub fn grid(&self) -> &CertaintyGrid {
+        &self.grid
+    }
+
+    /// The reading table.
+    pub fn readings(&self) -> &ReadingTable {
+        &self.table
+    }
+
+    /// The scan schedule.
+    pub fn schedule(&self) -> &ScanSchedule {
+        &self.schedule
+    }
+
+    /// The VFF parameters.
+    pub fn vff_params(&self) -> &VffParams {
+        &self.vff
+    }
+
+    /// The sensor's maximum range, m.
+    pub fn max_range(&self) -> f64 {
+        self.max_range
+    }
+}
+
+/// Robot-frame bearing of `target` seen from `pose`, rad.
+pub fn target_bearing(pose: Pose2, target: Vec2) -> f64 {
+    let d = target - pose.position();
+    angle_diff(pose.theta, atan2(d.y, d.x))
+}
+
+fn check_pose(name: &'static str, p: Pose2) -> Result<(), ParamError> {
+    for v in [p.x, p.y, p.theta] {
+        if !v.is_finite() {
+            return Err(ParamError::new(name, v, "a finite pose [x, y, theta]"));
+        }
+    }
+    Ok(())
+}
+
+fn check_point(name: &'static str, p: Vec2) -> Result<(), ParamError> {
+    for v in [p.x, p.y] {
+        if !v.is_finite() {
+            return Err(ParamError::new(name, v, "a finite point [x, y]"));
+        }
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::grid::GridConfig;
+    use crate::schedule::CycleKind;
+    use core::f64::consts::PI;
+
+    fn config() -> NavigatorConfig {
+        NavigatorConfig {
+            grid: GridConfig {
+                width: 100,
+                height: 100,
+                origin: Vec2::new(-5.0, -5.0),
+                ..GridConfig::default()
+            },
+            ..NavigatorConfig::default()
+        }
+    }
+
+    fn nav(start: Pose2, target: Vec2) -> Navigator {
+        Navigator::new(config(), start, target).unwrap()
+    }
+
+    /// Feed one whole cycle with the ranges `range_at(world_bearing)`.
+    fn feed_cycle(n: &mut Navigator, pose: Pose2, t: f64, range_at: impl Fn(f64) -> Option<f64>) {
+        let count = n.cycle_angles().len();
+        for _ in 0..count {
+            let angle = n.next_angle();
+            let bearing = crate::math::wrap_angle(pose.theta + angle);
+            let _ = n
+                .on_reading(Reading {
+                    pose,
+                    time: t,
+                    angle,
+                    range: range_at(bearing),
+                })
+                .unwrap();
+        }
+    }
+
+    #[test]
+    fn stands_still_until_the_first_full_scan_is_complete() {
+        let pose = Pose2::new(0.0, 0.0, 0.0);
+        let mut n = nav(pose, Vec2::new(3.0, 0.0));
+        assert_eq!(n.command(pose, 0.0), Command::STOP);
+        feed_cycle(&mut n, pose, 0.5, |_| None);
+        let cmd = n.command(pose, 1.0);
+        assert!(cmd.v > 0.0);
+        assert!(cmd.omega.abs() < 1e-12);
+    }
+
+    #[test]
+    fn cycles_follow_the_schedule_and_aim_at_the_target() {
+        let pose = Pose2::new(0.0, 0.0, 0.0);
+        // Target straight to the left: bearing +90 degrees in the robot frame.
+        let mut n = nav(pose, Vec2::new(0.0, 3.0));
+        assert_eq!(n.cycle(), (0, CycleKind::Full));
+        assert_eq!(n.cycle_angles().len(), 10);
+        feed_cycle(&mut n, pose, 0.0, |_| None);
+        assert_eq!(n.cycle(), (1, CycleKind::Targeted));
+        let mut angles: alloc::vec::Vec<i64> = n
+            .cycle_angles()
+            .iter()
+            .map(|a| libm::round(a.to_degrees()) as i64)
+            .collect();
+        angles.sort();
+        assert_eq!(angles, [63, 90, 117]);
+        for _ in 0..4 {
+            feed_cycle(&mut n, pose, 1.0, |_| None);
+        }
+        assert_eq!(n.cycle(), (5, CycleKind::Full));
+        assert_eq!(n.readings_taken(), 10 + 4 * 3);
+    }
+
+    #[test]
+    fn a_wall_ahead_is_mapped_and_pushes_the_robot_back() {
+        let pose = Pose2::new(0.0, 0.0, 0.0);
+        let mut n = nav(pose, Vec2::new(4.0, 0.0));
+        // A wall 0.6 m ahead seen by every beam within 30 degrees of forward.
+        let wall = |b: f64| (b.abs() < 0.55).then(|| 0.6 / libm::cos(b));
+        for k in 0..5 {
+            feed_cycle(&mut n, pose, k as f64, wall);
+        }
+        let ahead = n.grid().world_to_cell(Vec2::new(0.6, 0.0)).unwrap();
+        assert!(
+            n.grid().cv(ahead.0, ahead.1) > 0,
+            "the wall cell is occupied"
+        );
+        let _ = n.command(pose, 5.0);
+        let f = *n.forces();
+        assert!(
+            f.repulsive.x < 0.0,
+            "repulsion points away from the wall: {f:?}"
+        );
+        assert!(f.attractive.x > 0.0);
+    }
+
+    #[test]
+    fn a_new_reading_overwrites_an_obstacle_that_moved_away() {
+        let pose = Pose2::new(0.0, 0.0, 0.0);
+        let mut n = nav(pose, Vec2::new(4.0, 0.0));
+        feed_cycle(&mut n, pose, 0.0, |b| (b.abs() < 0.1).then_some(1.0));
+        let slot = n.readings().slot_index(0.0);
+        assert!(n.readings().slot(slot).is_some());
+        // The obstacle leaves: the next reading straight ahead has no echo.
+        feed_cycle(&mut n, pose, 1.0, |_| None);
+        assert!(n.readings().slot(slot).is_none());
+    }
+
+    #[test]
+    fn arrival_is_latched_through_the_navigator() {
+        let pose = Pose2::new(0.0, 0.0, PI);
+        let mut n = nav(pose, Vec2::new(0.05, 0.0));
+        feed_cycle(&mut n, pose, 0.0, |_| None);
+        assert_eq!(n.command(pose, 1.0), Command::STOP);
+        assert!(n.arrived());
+        n.set_target(Vec2::new(2.0, 0.0)).unwrap();
+        assert!(!n.arrived());
+        assert!(n.command(pose, 2.0).v > 0.0);
+    }
+
+    #[test]
+    fn bad_readings_are_rejected_and_change_nothing() {
+        let pose = Pose2::new(0.0, 0.0, 0.0);
+        let mut n = nav(pose, Vec2::new(4.0, 0.0));
+        let r = Reading {
+            pose,
+            time: 0.0,
+            angle: 0.0,
+            range: Some(f64::NAN),
+        };
+        assert_eq!(n.on_reading(r).unwrap_err().name, "reading.range");
+        let r = Reading {
+            pose: Pose2::new(f64::INFINITY, 0.0, 0.0),
+            range: Some(1.0),
+            ..r
+        };
+        assert_eq!(n.on_reading(r).unwrap_err().name, "reading.pose");
+        assert_eq!(n.readings_taken(), 0);
+        assert_eq!(n.grid().occupied_count(), 0);
+    }
+
+    #[test]
+    fn invalid_configuration_names_the_key() {
+        let mut c = config();
+        c.layout.max_range = 0.0;
+        let e = Navigator::new(c, Pose2::default(), Vec2::new(1.0, 0.0)).unwrap_err();
+        assert_eq!(e.name, "sensor.max_range");
+        let e = Navigator::new(config(), Pose2::default(), Vec2::new(f64::NAN, 0.0)).unwrap_err();
+        assert_eq!(e.name, "target.position");
+    }
+}
