@@ -49,8 +49,11 @@ pub mod math;
 pub mod navigator;
 pub mod ode;
 pub mod readings;
+pub mod rosmap;
 pub mod schedule;
+pub mod sonar;
 pub mod vff;
+pub mod world;
 
 pub use error::ParamError;
 pub use math::{Pose2, Vec2};
