@@ -1,0 +1,1097 @@
+//! The closed-loop simulator: a robot, a world, a target and the [`Navigator`].
+//!
+//! Two modes:
+//!
+//! - [`SimMode::Sampled`], the robot as built: the sensor takes its readings one after the
+//!   other, each costing its turret move and its ranging time while the robot keeps driving;
+//!   each reading updates the grid and the reading table at the pose where it was taken; the
+//!   controller updates every `control_period` and its command is held in between; the
+//!   kinematics are integrated with RK23 between updates, with the collision as an event.
+//! - [`SimMode::Continuous`], the paper's `ode23` model: the ideal sensor's exact rays are
+//!   evaluated inside the ODE right-hand side, the force and the steering law too, and one
+//!   RK23 integration covers the whole run with arrival and collision as events.
+//!
+//! The same [`Setup`] and seed give bit-identical results: all randomness comes from the
+//! seeded [`SimRng`] and all floating point goes through libm.
+
+use alloc::vec::Vec;
+use core::fmt;
+
+use crate::control::{Command, steering_law};
+use crate::error::{ParamError, non_negative, positive};
+use crate::grid::CertaintyGrid;
+use crate::kinematics::unicycle_rhs;
+use crate::math::{Pose2, Vec2, norm, unit, wrap_angle};
+use crate::metrics::{Metrics, MetricsInput, Outcome, Sample, compute};
+use crate::navigator::{Navigator, NavigatorConfig, Reading};
+use crate::ode::{
+    Advance, DenseSolution, Direction, Event, OdeError, OdeOptions, OdeSystem, Rk23, Stats,
+};
+use crate::schedule::SensorLayout;
+use crate::sonar::{SimRng, SonarModel};
+use crate::vff::{Forces, VffParams, attractive};
+use crate::world::World;
+
+/// Which simulation model runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum SimMode {
+    /// The robot as built: discrete readings and control updates (default).
+    #[default]
+    Sampled,
+    /// The paper's model: force inside the ODE right-hand side, one integration.
+    Continuous,
+}
+
+/// The simulated range sensor.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SensorKind {
+    /// One SRF-08-like sonar on a stepper turret, following the scan schedule.
+    Rotating,
+    /// `count` fixed SRF-08-like sonars fired together every ranging time.
+    Ring {
+        /// Number of sonars (12 or 24 traditionally).
+        count: usize,
+    },
+    /// The seed's MATLAB model: `count` instantaneous exact rays at fixed bearings
+    /// (`k * 2 pi / count`), read at every control update.
+    Ideal {
+        /// Number of rays (12 = one every 30 degrees).
+        count: usize,
+    },
+}
+
+impl SensorKind {
+    /// The scan-schedule layout the navigator uses for this sensor.
+    pub fn layout(&self) -> SensorLayout {
+        match *self {
+            SensorKind::Rotating => SensorLayout::Rotating,
+            SensorKind::Ring { count } | SensorKind::Ideal { count } => {
+                SensorLayout::Ring { count }
+            }
+        }
+    }
+
+    /// The sensor's name in scenario files: `rotating`, `ring` or `ideal`.
+    pub fn name(&self) -> &'static str {
+        match self {
+            SensorKind::Rotating => "rotating",
+            SensorKind::Ring { .. } => "ring",
+            SensorKind::Ideal { .. } => "ideal",
+        }
+    }
+}
+
+/// Simulation settings.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SimConfig {
+    /// Sampled (default) or continuous.
+    pub mode: SimMode,
+    /// Controller update period, s. Default 0.05. In continuous mode, the output sampling
+    /// period.
+    pub control_period: f64,
+    /// Time limit, s. Default 120.
+    pub t_max: f64,
+    /// RK23 relative tolerance. Default 1e-3.
+    pub rtol: f64,
+    /// RK23 absolute tolerance (m and rad). Default 1e-6.
+    pub atol: f64,
+    /// Seed of the sensor-noise RNG. Default 0.
+    pub seed: u64,
+    /// The run is `stuck` when the distance to the target has not shrunk by
+    /// `stuck_distance` within this many seconds. Default 20.
+    pub stuck_time: f64,
+    /// Progress (m) that counts against `stuck_time`. Default 0.05.
+    pub stuck_distance: f64,
+    /// Keep simulating this long after the first arrival (s), to show the robot stays.
+    /// Default 2.
+    pub after_arrival: f64,
+    /// |omega| (rad/s) above which a turn counts for the zigzag index. Default 0.1.
+    pub zigzag_threshold: f64,
+}
+
+impl Default for SimConfig {
+    fn default() -> Self {
+        Self {
+            mode: SimMode::Sampled,
+            control_period: 0.05,
+            t_max: 120.0,
+            rtol: 1e-3,
+            atol: 1e-6,
+            seed: 0,
+            stuck_time: 20.0,
+            stuck_distance: 0.05,
+            after_arrival: 2.0,
+            zigzag_threshold: 0.1,
+        }
+    }
+}
+
+impl SimConfig {
+    /// Check every field; errors name the `sim.*` key.
+    pub fn validate(&self) -> Result<(), ParamError> {
+        let _ = positive("sim.control_period", self.control_period)?;
+        let _ = positive("sim.t_max", self.t_max)?;
+        let _ = positive("sim.rtol", self.rtol)?;
+        let _ = positive("sim.atol", self.atol)?;
+        let _ = positive("sim.stuck_time", self.stuck_time)?;
+        let _ = non_negative("sim.stuck_distance", self.stuck_distance)?;
+        let _ = non_negative("sim.after_arrival", self.after_arrival)?;
+        let _ = non_negative("sim.zigzag_threshold", self.zigzag_threshold)?;
+        if self.t_max / self.control_period > 1.0e8 {
+            return Err(ParamError::new(
+                "sim.control_period",
+                self.control_period,
+                "a period giving at most 1e8 control updates over sim.t_max",
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// The robot: where it starts and how big it is.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RobotConfig {
+    /// Start pose `[x, y, theta]`, m and rad.
+    pub start: Pose2,
+    /// Radius of the robot's disc footprint, m. Default 0.15.
+    pub radius: f64,
+}
+
+impl Default for RobotConfig {
+    fn default() -> Self {
+        Self {
+            start: Pose2::default(),
+            radius: 0.15,
+        }
+    }
+}
+
+/// Everything a run needs.
+#[derive(Debug, Clone)]
+pub struct Setup {
+    /// The world of obstacles.
+    pub world: World,
+    /// The robot.
+    pub robot: RobotConfig,
+    /// The target position, m.
+    pub target: Vec2,
+    /// The navigator (grid, reading table, schedule, VFF, controller). Its
+    /// `layout` is set from [`Setup::sensor`] and its `max_range` from the sonar.
+    pub navigator: NavigatorConfig,
+    /// The sensor arrangement.
+    pub sensor: SensorKind,
+    /// The sonar model (beam, range limits, noise); the ideal sensor uses only its
+    /// `max_range`.
+    pub sonar: SonarModel,
+    /// Simulation settings.
+    pub sim: SimConfig,
+}
+
+/// Why a run could not be made.
+#[derive(Debug, Clone, PartialEq)]
+pub enum SimError {
+    /// A parameter is out of range.
+    Param(ParamError),
+    /// The integrator failed (non-finite state, step-size underflow, ...).
+    Ode(OdeError),
+    /// The robot's disc overlaps an obstacle at the start.
+    StartInsideObstacle {
+        /// The start position, m.
+        position: Vec2,
+        /// Its (negative) clearance, m.
+        clearance: f64,
+    },
+    /// The target lies inside an obstacle.
+    TargetInsideObstacle {
+        /// The target, m.
+        position: Vec2,
+    },
+    /// The start or the target lies outside the certainty grid.
+    OutsideGrid {
+        /// `"robot.start"` or `"target.position"`.
+        what: &'static str,
+        /// The point, m.
+        position: Vec2,
+    },
+    /// Continuous mode evaluates exact rays inside the ODE, so it needs `sensor.kind = "ideal"`.
+    ContinuousNeedsIdealSensor {
+        /// The sensor given.
+        sensor: &'static str,
+    },
+    /// The observer asked to stop (e.g. Ctrl-C) at this time, s.
+    Cancelled {
+        /// Simulated time reached, s.
+        time: f64,
+    },
+}
+
+impl From<ParamError> for SimError {
+    fn from(e: ParamError) -> Self {
+        SimError::Param(e)
+    }
+}
+
+impl From<OdeError> for SimError {
+    fn from(e: OdeError) -> Self {
+        SimError::Ode(e)
+    }
+}
+
+impl fmt::Display for SimError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            SimError::Param(e) => write!(f, "{e}"),
+            SimError::Ode(e) => write!(f, "integrator failed: {e}"),
+            SimError::StartInsideObstacle {
+                position,
+                clearance,
+            } => write!(
+                f,
+                "robot.start ({}, {}) is inside an obstacle: the robot's disc overlaps it by {:.3} m",
+                position.x, position.y, -clearance
+            ),
+            SimError::TargetInsideObstacle { position } => write!(
+                f,
+                "target.position ({}, {}) is inside an obstacle",
+                position.x, position.y
+            ),
+            SimError::OutsideGrid { what, position } => write!(
+                f,
+                "{what} ({}, {}) is outside the certainty grid; enlarge [grid] or move it",
+                position.x, position.y
+            ),
+            SimError::ContinuousNeedsIdealSensor { sensor } => write!(
+                f,
+                "sim.mode = \"continuous\" needs sensor.kind = \"ideal\" (got \"{sensor}\")"
+            ),
+            SimError::Cancelled { time } => write!(f, "run cancelled at t = {time:.3} s"),
+        }
+    }
+}
+
+impl core::error::Error for SimError {}
+
+/// A range reading as the simulator recorded it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ReadingRecord {
+    /// When the reading completed, s.
+    pub t: f64,
+    /// Sensor angle in the robot frame, rad.
+    pub angle: f64,
+    /// World bearing of the beam axis, rad.
+    pub bearing: f64,
+    /// Range, m; `None` = no echo.
+    pub range: Option<f64>,
+    /// The robot's pose when it was taken.
+    pub pose: Pose2,
+}
+
+/// Hooks into a running simulation: recording, progress, cancellation.
+///
+/// All methods have empty defaults.
+pub trait Observer {
+    /// A trajectory sample was recorded (every control update). `navigator` is the
+    /// navigator's state after the update.
+    fn on_sample(&mut self, _sample: &Sample, _navigator: &Navigator) {}
+    /// A reading was taken and handed to the navigator.
+    fn on_reading(&mut self, _reading: &ReadingRecord, _navigator: &Navigator) {}
+    /// The run ended.
+    fn on_outcome(&mut self, _outcome: &Outcome) {}
+    /// Called at every control update; return `false` to cancel the run.
+    fn keep_going(&mut self, _t: f64) -> bool {
+        true
+    }
+}
+
+/// An observer that does nothing.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct NoObserver;
+
+impl Observer for NoObserver {}
+
+/// The result of a run.
+#[derive(Debug, Clone)]
+pub struct RunResult {
+    /// How it ended.
+    pub outcome: Outcome,
+    /// Trajectory samples at every control update (and the final state).
+    pub samples: Vec<Sample>,
+    /// Every reading, in order.
+    pub readings: Vec<ReadingRecord>,
+    /// Summary metrics.
+    pub metrics: Metrics,
+    /// Integrator statistics over the whole run.
+    pub stats: Stats,
+    /// The final certainty grid.
+    pub grid: CertaintyGrid,
+    /// Dense output of the pose `[x, y, theta]` (theta unwrapped) over the whole run.
+    pub dense: DenseSolution<3>,
+}
+
+impl RunResult {
+    /// The pose at time `t` (s) from the dense output, heading wrapped into `(-pi, pi]`;
+    /// `None` outside the run.
+    pub fn pose_at(&self, t: f64) -> Option<Pose2> {
+        self.dense
+            .sample(t)
+            .map(|y| Pose2::new(y[0], y[1], wrap_angle(y[2])))
+    }
+}
+
+/// The unicycle under a held command.
+struct Held {
+    cmd: Command,
+}
+
+impl OdeSystem<3> for Held {
+    fn rhs(&mut self, _t: f64, y: &[f64; 3], dydt: &mut [f64; 3]) {
+        *dydt = unicycle_rhs(y[2], self.cmd);
+    }
+}
+
+/// Collision: the clearance of the robot's disc falls through zero.
+struct CollisionEvent<'a> {
+    world: &'a World,
+    radius: f64,
+}
+
+impl Event<3> for CollisionEvent<'_> {
+    fn value(&mut self, t: f64, y: &[f64; 3]) -> f64 {
+        let c = self.world.clearance(Vec2::new(y[0], y[1]), self.radius, t);
+        // An empty world has infinite clearance; keep the event function finite.
+        c.min(1.0e9)
+    }
+    fn direction(&self) -> Direction {
+        Direction::Falling
+    }
+    fn terminal(&self) -> bool {
+        true
+    }
+}
+
+/// Arrival: the distance to the target falls through the goal tolerance.
+struct ArrivalEvent {
+    target: Vec2,
+    tolerance: f64,
+}
+
+impl Event<3> for ArrivalEvent {
+    fn value(&mut self, _t: f64, y: &[f64; 3]) -> f64 {
+        norm(self.target - Vec2::new(y[0], y[1])) - self.tolerance
+    }
+    fn direction(&self) -> Direction {
+        Direction::Falling
+    }
+    fn terminal(&self) -> bool {
+        true
+    }
+}
+
+/// The paper's continuous model: ideal rays, force and steering law inside the RHS.
+struct ContinuousRhs<'a> {
+    world: &'a World,
+    bearings: &'a [f64],
+    max_range: f64,
+    vff: VffParams,
+    cv: f64,
+    controller: crate::control::ControllerParams,
+    target: Vec2,
+    stopped: bool,
+}
+
+impl ContinuousRhs<'_> {
+    fn command(&self, t: f64, pose: Pose2) -> (Command, Forces) {
+        let forces = ideal_forces(
+            self.world,
+            self.bearings,
+            self.max_range,
+            &self.vff,
+            self.cv,
+            pose,
+            self.target,
+            t,
+        );
+        if self.stopped {
+            return (Command::STOP, forces);
+        }
+        (steering_law(&self.controller, pose, &forces), forces)
+    }
+}
+
+impl OdeSystem<3> for ContinuousRhs<'_> {
+    fn rhs(&mut self, t: f64, y: &[f64; 3], dydt: &mut [f64; 3]) {
+        let pose = Pose2::new(y[0], y[1], y[2]);
+        let (cmd, _) = self.command(t, pose);
+        *dydt = unicycle_rhs(y[2], cmd);
+    }
+}
+
+/// VFF forces from exact rays at robot-frame `bearings`: each hit point pushes with
+/// `fcr * cv / d^2` (d clamped to `min_distance`) away from itself.
+#[allow(clippy::too_many_arguments)]
+fn ideal_forces(
+    world: &World,
+    bearings: &[f64],
+    max_range: f64,
+    vff: &VffParams,
+    cv: f64,
+    pose: Pose2,
+    target: Vec2,
+    t: f64,
+) -> Forces {
+    let origin = pose.position();
+    let mut rep = Vec2::zeros();
+    for &b in bearings {
+        let dir = pose.theta + b;
+        if let Some(d) = world.ray_cast(origin, dir, max_range, t) {
+            let dd = d.max(vff.min_distance);
+            // Away from the hit point = opposite to the beam direction.
+            rep -= unit(dir) * (vff.fcr * cv / (dd * dd));
+        }
+    }
+    Forces::from_parts(rep, attractive(vff, origin, target))
+}
+
+/// Check a setup before running it.
+fn validate(setup: &Setup) -> Result<NavigatorConfig, SimError> {
+    setup.sim.validate()?;
+    setup.sonar.validate()?;
+    let _ = positive("robot.radius", setup.robot.radius)?;
+    let mut nav = setup.navigator.clone();
+    nav.layout.layout = setup.sensor.layout();
+    nav.layout.max_range = setup.sonar.max_range;
+    if let SensorKind::Ring { count } | SensorKind::Ideal { count } = setup.sensor
+        && !(1..=360).contains(&count)
+    {
+        return Err(ParamError::new("sensor.count", count as f64, "an integer in 1..=360").into());
+    }
+    if setup.sim.mode == SimMode::Continuous && !matches!(setup.sensor, SensorKind::Ideal { .. }) {
+        return Err(SimError::ContinuousNeedsIdealSensor {
+            sensor: setup.sensor.name(),
+        });
+    }
+    let start = setup.robot.start;
+    let clearance = setup
+        .world
+        .clearance(start.position(), setup.robot.radius, 0.0);
+    if clearance <= 0.0 {
+        return Err(SimError::StartInsideObstacle {
+            position: start.position(),
+            clearance,
+        });
+    }
+    if setup.world.contains_point(setup.target, 0.0) {
+        return Err(SimError::TargetInsideObstacle {
+            position: setup.target,
+        });
+    }
+    Ok(nav)
+}
+
+/// Run `setup` to its outcome, with `observer` hooked in.
+///
+/// ```
+/// use vff_core::sim::{run, NoObserver, Setup, SensorKind, SimConfig, RobotConfig};
+/// use vff_core::navigator::NavigatorConfig;
+/// use vff_core::grid::GridConfig;
+/// use vff_core::sonar::SonarModel;
+/// use vff_core::world::World;
+/// use vff_core::{Pose2, Vec2};
+/// let setup = Setup {
+///     world: World::empty(),
+///     robot: RobotConfig { start: Pose2::new(0.5, 0.5, 0.0), radius: 0.15 },
+///     target: Vec2::new(2.5, 0.5),
+///     navigator: NavigatorConfig {
+///         grid: GridConfig { width: 40, height: 20, origin: Vec2::zeros(), ..GridConfig::default() },
+///         ..NavigatorConfig::default()
+///     },
+///     sensor: SensorKind::Ideal { count: 12 },
+///     sonar: SonarModel::default(),
+///     sim: SimConfig::default(),
+/// };
+/// let result = run(&setup, &mut NoObserver).unwrap();
+/// assert_eq!(result.outcome.name(), "reached");
+/// ```
+pub fn run(setup: &Setup, observer: &mut dyn Observer) -> Result<RunResult, SimError> {
+    let nav_config = validate(setup)?;
+    let nav = Navigator::new(nav_config, setup.robot.start, setup.target)?;
+    for (what, p) in [
+        ("robot.start", setup.robot.start.position()),
+        ("target.position", setup.target),
+    ] {
+        if !nav.grid().contains(p) {
+            return Err(SimError::OutsideGrid { what, position: p });
+        }
+    }
+    let options = OdeOptions::<3>::with_tolerances(setup.sim.rtol, setup.sim.atol);
+    options.validate()?;
+    let rk = Rk23::new(options)?;
+    let mut sim = Sim {
+        setup,
+        nav,
+        rk,
+        rng: SimRng::new(setup.sim.seed),
+        samples: Vec::new(),
+        readings: Vec::new(),
+        ranging_time: 0.0,
+        arrival: None,
+        best_distance: f64::INFINITY,
+        last_progress: 0.0,
+        bearings: Vec::new(),
+        dense: DenseSolution::new(
+            0.0,
+            [
+                setup.robot.start.x,
+                setup.robot.start.y,
+                setup.robot.start.theta,
+            ],
+            true,
+        ),
+    };
+    if let SensorKind::Ideal { count } | SensorKind::Ring { count } = setup.sensor {
+        sim.bearings = sim.nav.cycle_angles().to_vec();
+        debug_assert_eq!(sim.bearings.len(), count);
+    }
+    let outcome = match setup.sim.mode {
+        SimMode::Sampled => sim.run_sampled(observer)?,
+        SimMode::Continuous => sim.run_continuous(observer)?,
+    };
+    observer.on_outcome(&outcome);
+    let start = setup.robot.start.position();
+    let metrics = compute(
+        &sim.samples,
+        &MetricsInput {
+            target: setup.target,
+            start,
+            arrival: sim.arrival,
+            readings: sim.readings.len(),
+            ranging_time: sim.ranging_time,
+            zigzag_threshold: setup.sim.zigzag_threshold,
+            goal_tolerance: setup.navigator.controller.goal_tolerance,
+        },
+    );
+    Ok(RunResult {
+        outcome,
+        metrics,
+        stats: sim.rk.stats(),
+        grid: sim.nav.grid().clone(),
+        samples: sim.samples,
+        readings: sim.readings,
+        dense: sim.dense,
+    })
+}
+
+/// The state of one run.
+struct Sim<'a> {
+    setup: &'a Setup,
+    nav: Navigator,
+    rk: Rk23<3>,
+    rng: SimRng,
+    samples: Vec<Sample>,
+    readings: Vec<ReadingRecord>,
+    ranging_time: f64,
+    arrival: Option<f64>,
+    best_distance: f64,
+    last_progress: f64,
+    bearings: Vec<f64>,
+    dense: DenseSolution<3>,
+}
+
+impl Sim<'_> {
+    fn pose(&self) -> Pose2 {
+        let y = self.rk.y();
+        Pose2::new(y[0], y[1], wrap_angle(y[2]))
+    }
+
+    fn clearance(&self, pose: Pose2, t: f64) -> f64 {
+        self.setup
+            .world
+            .clearance(pose.position(), self.setup.robot.radius, t)
+    }
+
+    fn record_sample(&mut self, t: f64, pose: Pose2, cmd: Command, observer: &mut dyn Observer) {
+        let s = Sample {
+            t,
+            x: pose.x,
+            y: pose.y,
+            theta: pose.theta,
+            v: cmd.v,
+            omega: cmd.omega,
+            clearance: self.clearance(pose, t),
+        };
+        self.samples.push(s);
+        observer.on_sample(&s, &self.nav);
+    }
+
+    /// One reading at robot-frame `angle` from `pose` at time `t`, handed to the navigator.
+    fn take_reading(
+        &mut self,
+        t: f64,
+        pose: Pose2,
+        angle: f64,
+        exact: bool,
+        observer: &mut dyn Observer,
+    ) -> Result<(), SimError> {
+        let bearing = pose.theta + angle;
+        let origin = pose.position();
+        let sonar = &self.setup.sonar;
+        let range = if exact {
+            self.setup
+                .world
+                .ray_cast(origin, bearing, sonar.max_range, t)
+        } else {
+            sonar.measure(&self.setup.world, origin, bearing, t, &mut self.rng)
+        };
+        let _ = self.nav.on_reading(Reading {
+            pose,
+            time: t,
+            angle,
+            range,
+        })?;
+        let rec = ReadingRecord {
+            t,
+            angle,
+            bearing: wrap_angle(bearing),
+            range,
+            pose,
+        };
+        self.readings.push(rec);
+        observer.on_reading(&rec, &self.nav);
+        Ok(())
+    }
+
+    /// Progress bookkeeping at a control update; `Some(outcome)` ends the run.
+    fn check_end(&mut self, t: f64, pose: Pose2) -> Option<Outcome> {
+        let d = norm(self.setup.target - pose.position());
+        if let Some(ta) = self.arrival {
+            if t >= ta + self.setup.sim.after_arrival {
+                return Some(Outcome::Reached { time: ta });
+            }
+            return None;
+        }
+        if d < self.best_distance - self.setup.sim.stuck_distance {
+            self.best_distance = d;
+            self.last_progress = t;
+        } else if t - self.last_progress > self.setup.sim.stuck_time {
+            return Some(Outcome::Stuck {
+                time: t,
+                position: pose.position(),
+            });
+        }
+        if t >= self.setup.sim.t_max {
+            return Some(Outcome::Timeout { time: t });
+        }
+        None
+    }
+
+    fn run_sampled(&mut self, observer: &mut dyn Observer) -> Result<Outcome, SimError> {
+        let setup = self.setup;
+        let period = setup.sim.control_period;
+        let start = setup.robot.start;
+        let mut held = Held { cmd: Command::STOP };
+        self.rk.reset(
+            &mut held,
+            0.0,
+            [start.x, start.y, start.theta],
+            f64::INFINITY,
+        )?;
+        let ranging = self.nav.schedule().config().ranging_time;
+        let mut t = 0.0;
+        let mut k: u64 = 0;
+        let mut next_control: f64 = 0.0;
+        let mut next_reading = match setup.sensor {
+            SensorKind::Rotating => self.nav.next_reading_time(),
+            SensorKind::Ring { .. } => ranging,
+            SensorKind::Ideal { .. } => f64::INFINITY,
+        };
+        loop {
+            let t_next = next_control.min(next_reading);
+            if t_next > t {
+                let world = &setup.world;
+                let mut collision = CollisionEvent {
+                    world,
+                    radius: setup.robot.radius,
+                };
+                let dense = &mut self.dense;
+                let adv = self.rk.advance_to_observed(
+                    &mut held,
+                    t_next,
+                    &mut [&mut collision],
+                    |_| {},
+                    |s| dense.push(*s),
+                )?;
+                if let Advance::Event(hit) = adv {
+                    let pose = Pose2::new(hit.y[0], hit.y[1], wrap_angle(hit.y[2]));
+                    self.record_sample(hit.t, pose, Command::STOP, observer);
+                    return Ok(Outcome::Collided {
+                        time: hit.t,
+                        position: pose.position(),
+                    });
+                }
+                t = t_next;
+            }
+            let pose = self.pose();
+            if next_reading <= t {
+                match setup.sensor {
+                    SensorKind::Rotating => {
+                        let angle = self.nav.next_angle();
+                        self.take_reading(t, pose, angle, false, observer)?;
+                        self.ranging_time += ranging;
+                        next_reading = t + self.nav.next_reading_time();
+                    }
+                    SensorKind::Ring { .. } => {
+                        for i in 0..self.bearings.len() {
+                            let angle = self.bearings[i];
+                            self.take_reading(t, pose, angle, false, observer)?;
+                        }
+                        self.ranging_time += ranging;
+                        next_reading = t + ranging;
+                    }
+                    SensorKind::Ideal { .. } => next_reading = f64::INFINITY,
+                }
+            }
+            if next_control <= t {
+                if let SensorKind::Ideal { .. } = setup.sensor {
+                    for i in 0..self.bearings.len() {
+                        let angle = self.bearings[i];
+                        self.take_reading(t, pose, angle, true, observer)?;
+                    }
+                }
+                let cmd = self.nav.command(pose, t);
+                if self.nav.arrived() && self.arrival.is_none() {
+                    self.arrival = Some(t);
+                }
+                held.cmd = cmd;
+                self.rk.refresh(&mut held)?;
+                self.record_sample(t, pose, cmd, observer);
+                if !observer.keep_going(t) {
+                    return Err(SimError::Cancelled { time: t });
+                }
+                if let Some(outcome) = self.check_end(t, pose) {
+                    return Ok(outcome);
+                }
+                k += 1;
+                next_control = k as f64 * period;
+            }
+        }
+    }
+
+    fn run_continuous(&mut self, observer: &mut dyn Observer) -> Result<Outcome, SimError> {
+        let setup = self.setup;
+        let period = setup.sim.control_period;
+        let start = setup.robot.start;
+        let bearings = core::mem::take(&mut self.bearings);
+        let mut rhs = ContinuousRhs {
+            world: &setup.world,
+            bearings: &bearings,
+            max_range: setup.sonar.max_range,
+            vff: setup.navigator.vff,
+            cv: f64::from(self.nav.grid().cv_max()),
+            controller: setup.navigator.controller,
+            target: setup.target,
+            stopped: false,
+        };
+        self.rk.reset(
+            &mut rhs,
+            0.0,
+            [start.x, start.y, start.theta],
+            f64::INFINITY,
+        )?;
+        let mut k: u64 = 0;
+        let mut t = 0.0;
+        loop {
+            let pose = self.pose();
+            // Map the ideal rays at the output times (for the grid and the readings log; the
+            // dynamics use the exact rays inside the right-hand side).
+            for &angle in bearings.iter() {
+                self.take_reading(t, pose, angle, true, observer)?;
+            }
+            let (cmd, _) = rhs.command(t, pose);
+            self.record_sample(t, pose, cmd, observer);
+            if !observer.keep_going(t) {
+                return Err(SimError::Cancelled { time: t });
+            }
+            if let Some(outcome) = self.check_end(t, pose) {
+                return Ok(outcome);
+            }
+            k += 1;
+            let t_next = k as f64 * period;
+            let mut collision = CollisionEvent {
+                world: &setup.world,
+                radius: setup.robot.radius,
+            };
+            let mut arrival = ArrivalEvent {
+                target: setup.target,
+                tolerance: setup.navigator.controller.goal_tolerance,
+            };
+            let dense = &mut self.dense;
+            let adv = if rhs.stopped {
+                self.rk.advance_to_observed(
+                    &mut rhs,
+                    t_next,
+                    &mut [&mut collision],
+                    |_| {},
+                    |s| dense.push(*s),
+                )?
+            } else {
+                self.rk.advance_to_observed(
+                    &mut rhs,
+                    t_next,
+                    &mut [&mut collision, &mut arrival],
+                    |_| {},
+                    |s| dense.push(*s),
+                )?
+            };
+            match adv {
+                Advance::Reached => t = t_next,
+                Advance::Event(hit) if hit.index == 0 => {
+                    let pose = Pose2::new(hit.y[0], hit.y[1], wrap_angle(hit.y[2]));
+                    self.record_sample(hit.t, pose, Command::STOP, observer);
+                    return Ok(Outcome::Collided {
+                        time: hit.t,
+                        position: pose.position(),
+                    });
+                }
+                Advance::Event(hit) => {
+                    // Arrived: from here on the robot stands still (the arrival latch).
+                    self.arrival = Some(hit.t);
+                    rhs.stopped = true;
+                    self.rk.refresh(&mut rhs)?;
+                    t = hit.t;
+                    k -= 1;
+                }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::grid::GridConfig;
+    use crate::world::{Motion, Obstacle, Shape};
+    use alloc::vec;
+
+    fn setup(world: World, sensor: SensorKind, mode: SimMode) -> Setup {
+        let mut navigator = NavigatorConfig {
+            grid: GridConfig {
+                width: 80,
+                height: 80,
+                origin: Vec2::new(-4.0, -4.0),
+                ..GridConfig::default()
+            },
+            ..NavigatorConfig::default()
+        };
+        navigator.vff.fcr = 0.003;
+        navigator.controller.v_max = 0.15;
+        Setup {
+            world,
+            robot: RobotConfig {
+                start: Pose2::new(0.0, 0.0, 0.0),
+                radius: 0.1,
+            },
+            target: Vec2::new(-1.0, 1.0),
+            navigator,
+            sensor,
+            sonar: SonarModel::default(),
+            sim: SimConfig {
+                mode,
+                t_max: 60.0,
+                ..SimConfig::default()
+            },
+        }
+    }
+
+    fn post() -> World {
+        World::new(vec![Obstacle::fixed(
+            Shape::circle(Vec2::new(-0.5, 0.5), 0.15).unwrap(),
+        )])
+        .unwrap()
+    }
+
+    #[test]
+    fn empty_world_path_is_a_straight_line() {
+        for mode in [SimMode::Sampled, SimMode::Continuous] {
+            let mut s = setup(World::empty(), SensorKind::Ideal { count: 12 }, mode);
+            s.robot.start.theta = 0.75 * core::f64::consts::PI; // facing the target
+            let r = run(&s, &mut NoObserver).unwrap();
+            assert_eq!(r.outcome.name(), "reached", "{mode:?}");
+            // Lateral deviation from the start-target line stays tiny.
+            let dir = s.target / norm(s.target);
+            for smp in &r.samples {
+                let lateral = (smp.x * dir.y - smp.y * dir.x).abs();
+                assert!(lateral < 0.02, "{mode:?}: {lateral} at t = {}", smp.t);
+            }
+            assert!(r.metrics.path_ratio < 1.02, "{:?}", r.metrics);
+        }
+    }
+
+    #[test]
+    fn every_sensor_avoids_a_post_on_the_line() {
+        for (sensor, mode) in [
+            (SensorKind::Ideal { count: 12 }, SimMode::Sampled),
+            (SensorKind::Ideal { count: 12 }, SimMode::Continuous),
+            (SensorKind::Rotating, SimMode::Sampled),
+        ] {
+            let r = run(&setup(post(), sensor, mode), &mut NoObserver).unwrap();
+            assert_eq!(
+                r.outcome.name(),
+                "reached",
+                "{sensor:?} {mode:?}: {:?}",
+                r.metrics
+            );
+            assert!(r.metrics.min_clearance > 0.0);
+            assert!(r.metrics.path_ratio > 1.0);
+            assert!(r.metrics.max_distance_after_arrival <= 0.1 + 1e-9);
+        }
+    }
+
+    #[test]
+    fn driving_blind_into_a_wall_is_a_collision_at_the_right_place() {
+        let wall = World::new(vec![Obstacle::fixed(
+            Shape::segment(Vec2::new(-0.6, -2.0), Vec2::new(-0.6, 2.0)).unwrap(),
+        )])
+        .unwrap();
+        for mode in [SimMode::Sampled, SimMode::Continuous] {
+            let mut s = setup(wall.clone(), SensorKind::Ideal { count: 12 }, mode);
+            s.navigator.vff.fcr = 0.0;
+            s.target = Vec2::new(-2.0, 0.0);
+            s.robot.start = Pose2::new(0.0, 0.0, core::f64::consts::PI);
+            let r = run(&s, &mut NoObserver).unwrap();
+            match r.outcome {
+                Outcome::Collided { position, .. } => {
+                    assert!((position.x + 0.5).abs() < 1e-6, "{mode:?} {position:?}");
+                }
+                o => panic!("{mode:?}: expected a collision, got {o:?}"),
+            }
+        }
+    }
+
+    #[test]
+    fn a_u_shaped_trap_is_reported_as_stuck() {
+        let u = Shape::polyline(
+            &[
+                Vec2::new(-0.6, 1.0),
+                Vec2::new(-1.0, 1.0),
+                Vec2::new(-1.0, -1.0),
+                Vec2::new(-0.6, -1.0),
+            ],
+            false,
+        )
+        .unwrap();
+        let mut s = setup(
+            World::new(vec![Obstacle::fixed(u)]).unwrap(),
+            SensorKind::Ideal { count: 12 },
+            SimMode::Sampled,
+        );
+        s.target = Vec2::new(-2.0, 0.0);
+        s.sim.stuck_time = 8.0;
+        s.robot.start = Pose2::new(0.0, 0.0, core::f64::consts::PI);
+        let r = run(&s, &mut NoObserver).unwrap();
+        assert_eq!(r.outcome.name(), "stuck", "{:?}", r.outcome);
+    }
+
+    #[test]
+    fn same_seed_gives_bit_identical_runs_and_noise_matters() {
+        let mut s = setup(post(), SensorKind::Rotating, SimMode::Sampled);
+        s.sonar.noise_std = 0.02;
+        s.sonar.miss_probability = 0.05;
+        s.sim.t_max = 20.0;
+        let a = run(&s, &mut NoObserver).unwrap();
+        let b = run(&s, &mut NoObserver).unwrap();
+        assert_eq!(a.samples, b.samples);
+        assert_eq!(a.readings, b.readings);
+        s.sim.seed = 99;
+        let c = run(&s, &mut NoObserver).unwrap();
+        assert_ne!(a.readings, c.readings);
+    }
+
+    #[test]
+    fn a_moving_obstacle_is_avoided() {
+        // A disc crossing the straight path from below at 0.1 m/s.
+        let crossing = Obstacle::moving(
+            Shape::circle(Vec2::new(1.5, -1.2), 0.15).unwrap(),
+            Motion::ConstantVelocity {
+                velocity: Vec2::new(0.0, 0.1),
+            },
+        )
+        .unwrap();
+        let mut s = setup(
+            World::new(vec![crossing]).unwrap(),
+            SensorKind::Ideal { count: 12 },
+            SimMode::Sampled,
+        );
+        s.target = Vec2::new(3.0, 0.0);
+        let r = run(&s, &mut NoObserver).unwrap();
+        assert_eq!(r.outcome.name(), "reached", "{:?}", r.metrics);
+        assert!(r.metrics.min_clearance > 0.0);
+    }
+
+    #[test]
+    fn the_dense_output_matches_the_samples() {
+        let r = run(
+            &setup(post(), SensorKind::Ideal { count: 12 }, SimMode::Sampled),
+            &mut NoObserver,
+        )
+        .unwrap();
+        for s in r.samples.iter().step_by(7) {
+            let p = r.pose_at(s.t).unwrap();
+            assert!(
+                (p.x - s.x).abs() < 1e-9 && (p.y - s.y).abs() < 1e-9,
+                "{p:?} {s:?}"
+            );
+        }
+        assert!(r.pose_at(-1.0).is_none());
+    }
+
+    #[test]
+    fn bad_setups_are_clear_errors() {
+        let mut s = setup(post(), SensorKind::Ideal { count: 12 }, SimMode::Sampled);
+        s.robot.start = Pose2::new(-0.5, 0.45, 0.0);
+        assert!(matches!(
+            run(&s, &mut NoObserver),
+            Err(SimError::StartInsideObstacle { .. })
+        ));
+        let mut s = setup(post(), SensorKind::Ideal { count: 12 }, SimMode::Sampled);
+        s.target = Vec2::new(-0.5, 0.5);
+        assert!(matches!(
+            run(&s, &mut NoObserver),
+            Err(SimError::TargetInsideObstacle { .. })
+        ));
+        let mut s = setup(post(), SensorKind::Ideal { count: 12 }, SimMode::Sampled);
+        s.target = Vec2::new(10.0, 0.0);
+        assert!(matches!(
+            run(&s, &mut NoObserver),
+            Err(SimError::OutsideGrid {
+                what: "target.position",
+                ..
+            })
+        ));
+        let s = setup(post(), SensorKind::Rotating, SimMode::Continuous);
+        assert!(matches!(
+            run(&s, &mut NoObserver),
+            Err(SimError::ContinuousNeedsIdealSensor { sensor: "rotating" })
+        ));
+        let mut s = setup(post(), SensorKind::Rotating, SimMode::Sampled);
+        s.sim.control_period = 0.0;
+        match run(&s, &mut NoObserver) {
+            Err(SimError::Param(e)) => assert_eq!(e.name, "sim.control_period"),
+            other => panic!("{other:?}"),
+        }
+    }
+
+    #[test]
+    fn an_observer_can_cancel_a_run() {
+        struct StopAt(f64);
+        impl Observer for StopAt {
+            fn keep_going(&mut self, t: f64) -> bool {
+                t < self.0
+            }
+        }
+        let s = setup(post(), SensorKind::Ideal { count: 12 }, SimMode::Sampled);
+        match run(&s, &mut StopAt(1.0)) {
+            Err(SimError::Cancelled { time }) => assert!((1.0..1.1).contains(&time)),
+            other => panic!("{other:?}"),
+        }
+    }
+}
