@@ -51,6 +51,8 @@ pub mod navigator;
 pub mod ode;
 pub mod readings;
 pub mod rosmap;
+#[cfg(feature = "serde")]
+pub mod scenario;
 pub mod schedule;
 pub mod sim;
 pub mod sonar;
