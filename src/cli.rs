@@ -1,0 +1,481 @@
+//! The `vff` command line: argument definitions and the commands `run`, `list`, `check` and
+//! `show`.
+//!
+//! Results go to stdout; errors, notes and progress to stderr. See [`crate::error::Exit`]
+//! for the exit codes.
+
+use std::collections::{HashMap, HashSet};
+use std::fs;
+use std::io::{self, Write};
+use std::path::{Path, PathBuf};
+
+use clap::builder::PossibleValuesParser;
+use clap::{Args, Parser, Subcommand};
+use vff_core::scenario::{Scenario, builtin, builtin_names};
+use vff_core::sim::{SimError, run as simulate};
+
+use crate::error::{CliError, EXIT_CODES_HELP, Exit};
+use crate::load::{Loaded, file_safe_name, load_builtin, load_file, parse_override};
+use crate::output::{OutputFiles, readings_csv, run_json, run_table, trajectory_csv};
+use crate::plot::render_svg;
+use crate::progress::Progress;
+
+/// The built-in scenario `vff run` runs when given none.
+pub const DEFAULT_SCENARIO: &str = "paper-fig2b";
+
+/// Virtual Force Field obstacle avoidance: simulate a robot, a room and a target.
+#[derive(Debug, Parser)]
+#[command(
+    name = "vff",
+    version,
+    about = "Virtual Force Field obstacle avoidance: simulate a robot, a room and a target",
+    long_about = "Virtual Force Field (Borenstein & Koren) obstacle avoidance for a \
+differential-drive robot with one rotating sonar. Describe the robot, the world and the \
+target in a TOML scenario file (or take a built-in one), run it, and get the outcome, the \
+metrics, the trajectory (CSV) and a picture (SVG).\n\n\
+Start with `vff run` (the built-in paper-fig2b into ./out), `vff list` and \
+`vff show paper-fig2b > mine.toml`.",
+    after_help = EXIT_CODES_HELP,
+    arg_required_else_help = true
+)]
+pub struct Cli {
+    /// What to do.
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// The subcommands.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Run scenarios: print the outcome and metrics, write trajectory, readings and picture.
+    #[command(after_help = RUN_AFTER_HELP)]
+    Run(RunArgs),
+    /// List the built-in scenarios with their descriptions.
+    #[command(after_help = EXIT_CODES_HELP)]
+    List,
+    /// Validate scenario files (parse them and build the simulation) without running them.
+    #[command(after_help = EXIT_CODES_HELP)]
+    Check(CheckArgs),
+    /// Print a built-in scenario's TOML (to copy and edit).
+    #[command(after_help = EXIT_CODES_HELP)]
+    Show(ShowArgs),
+}
+
+const RUN_AFTER_HELP: &str = "\
+Output files, in --out DIR (created if missing) for each scenario NAME:
+  NAME.csv           trajectory, one row per control update: t,x,y,theta,v,omega,clearance
+                     (s, m, m, rad, m/s, rad/s, m)
+  NAME-readings.csv  range readings: t,angle,bearing,range,x,y,theta
+                     (s, rad robot frame, rad world, m or empty = no echo, robot pose)
+  NAME.svg           picture: certainty grid, obstacles, path coloured by speed, start,
+                     target and tolerance
+NAME is the scenario's `name` key, else the file name without extension.
+
+--json prints one JSON object per run and line: scenario, source, outcome, outcome_time,
+outcome_position ([x, y] for collided/stuck, else null), metrics (by name, NaN as null),
+stats (nfev, naccept, nreject), samples, readings, files.
+
+A scenario's `[world] map = \"map.yaml\"` (a ROS map_server map) is resolved relative to the
+scenario file's folder; one set with --set relative to the current directory.
+
+Examples:
+  vff run                                  the built-in paper-fig2b into ./out
+  vff run --builtin u-trap --json
+  vff run my.toml --set controller.k1=5 --set sim.mode=continuous --out results
+
+Exit codes:
+  0  every run reached its target
+  1  a run ended without reaching its target (collided, timeout, stuck)
+  2  bad usage, or a bad scenario or map file (file:line:column: key = value: message)
+  3  a file could not be read or written
+  4  the simulation failed (integrator error)
+In a batch every scenario is attempted; the exit code is the highest of them.";
+
+/// Arguments of `vff run`.
+#[derive(Debug, Args)]
+pub struct RunArgs {
+    /// Scenario files (TOML). With none and no --builtin, runs the built-in paper-fig2b.
+    #[arg(value_name = "FILE", conflicts_with = "builtin")]
+    pub files: Vec<PathBuf>,
+    /// Run a built-in scenario (repeatable; see `vff list`).
+    #[arg(long, value_name = "NAME", value_parser = PossibleValuesParser::new(builtin_names()))]
+    pub builtin: Vec<String>,
+    /// Override a scenario key, e.g. `controller.k1=5` or `world.obstacles[0].radius=0.2`
+    /// (repeatable; applied in order, to every scenario).
+    #[arg(long = "set", value_name = "KEY=VALUE", value_parser = parse_override)]
+    pub set: Vec<(String, String)>,
+    /// Folder for the output files (created if missing).
+    #[arg(long, value_name = "DIR", default_value = "out")]
+    pub out: PathBuf,
+    /// Print one JSON object per run (one per line) instead of the table.
+    #[arg(long)]
+    pub json: bool,
+    /// Print nothing on stdout and show no progress (errors still go to stderr; the exit
+    /// code and the files tell the result).
+    #[arg(long, short, conflicts_with = "json")]
+    pub quiet: bool,
+}
+
+/// Arguments of `vff check`.
+#[derive(Debug, Args)]
+pub struct CheckArgs {
+    /// Scenario files to validate.
+    #[arg(value_name = "FILE", required = true)]
+    pub files: Vec<PathBuf>,
+    /// Override keys before checking, as for `vff run`.
+    #[arg(long = "set", value_name = "KEY=VALUE", value_parser = parse_override)]
+    pub set: Vec<(String, String)>,
+}
+
+/// Arguments of `vff show`.
+#[derive(Debug, Args)]
+pub struct ShowArgs {
+    /// The built-in scenario's name (see `vff list`).
+    #[arg(value_name = "NAME", value_parser = PossibleValuesParser::new(builtin_names()))]
+    pub name: String,
+}
+
+/// Run the parsed command line; returns the exit status. Errors have been printed to stderr.
+pub fn execute(cli: Cli) -> Exit {
+    match cli.command {
+        Command::Run(args) => cmd_run(&args),
+        Command::List => cmd_list(),
+        Command::Check(args) => cmd_check(&args),
+        Command::Show(args) => cmd_show(&args),
+    }
+}
+
+fn report(e: &CliError) -> Exit {
+    eprintln!("error: {e}");
+    e.exit()
+}
+
+/// Write to stdout, ignoring a closed pipe (`vff list | head`).
+fn out(text: &str) {
+    let mut so = io::stdout().lock();
+    let _ = so.write_all(text.as_bytes());
+    let _ = so.flush();
+}
+
+fn cmd_list() -> Exit {
+    let mut rows = Vec::new();
+    let mut worst = Exit::Success;
+    for name in builtin_names() {
+        match Scenario::builtin(name) {
+            Some(Ok(s)) => rows.push((name, s.description.unwrap_or_default())),
+            Some(Err(e)) => worst = worst.max(report(&CliError::from(e))),
+            None => {}
+        }
+    }
+    let width = rows.iter().map(|(n, _)| n.len()).max().unwrap_or(0);
+    let mut text = String::new();
+    for (name, desc) in rows {
+        text.push_str(format!("{name:<width$}  {desc}").trim_end());
+        text.push('\n');
+    }
+    out(&text);
+    worst
+}
+
+fn cmd_show(args: &ShowArgs) -> Exit {
+    match builtin(&args.name) {
+        Some(text) => {
+            out(text);
+            if !text.ends_with('\n') {
+                out("\n");
+            }
+            Exit::Success
+        }
+        None => report(&CliError::Usage(format!(
+            "no built-in scenario `{}`; see `vff list`",
+            args.name
+        ))),
+    }
+}
+
+fn cmd_check(args: &CheckArgs) -> Exit {
+    let mut worst = Exit::Success;
+    for path in &args.files {
+        match load_file(path, &args.set) {
+            Ok(_) => out(&format!("{}: ok\n", path.display())),
+            Err(e) => worst = worst.max(report(&e)),
+        }
+    }
+    worst
+}
+
+/// Something to run: a file or a built-in.
+enum Input<'a> {
+    File(&'a Path),
+    Builtin(&'a str),
+}
+
+fn cmd_run(args: &RunArgs) -> Exit {
+    let mut inputs: Vec<Input<'_>> = args.files.iter().map(|p| Input::File(p)).collect();
+    inputs.extend(args.builtin.iter().map(|n| Input::Builtin(n)));
+    if inputs.is_empty() {
+        inputs.push(Input::Builtin(DEFAULT_SCENARIO));
+    }
+    let mut progress = Progress::new(inputs.len(), Progress::stderr_enabled(args.quiet));
+    let mut used_names: HashMap<String, usize> = HashMap::new();
+    let mut worst = Exit::Success;
+    let mut tally: Vec<&'static str> = Vec::new();
+    if let Err(e) = fs::create_dir_all(&args.out) {
+        return report(&CliError::io(&args.out, "create the folder", e));
+    }
+    for (i, input) in inputs.iter().enumerate() {
+        let loaded = match input {
+            Input::File(p) => load_file(p, &args.set),
+            Input::Builtin(n) => load_builtin(n, &args.set),
+        };
+        let loaded = match loaded {
+            Ok(l) => l,
+            Err(e) => {
+                progress.clear();
+                let bad_override = matches!(&e, CliError::Scenario(s) if s.file == "--set");
+                worst = worst.max(report(&e));
+                if bad_override {
+                    // The same override fails for every scenario: say it once.
+                    break;
+                }
+                continue;
+            }
+        };
+        let stem = unique_name(&mut used_names, &file_safe_name(&loaded.name));
+        progress.start_run(i, &loaded.name, loaded.setup.sim.t_max);
+        let result = run_one(&loaded, &stem, args, &mut progress);
+        progress.clear();
+        match result {
+            Ok(report) => {
+                if !args.json && !report.text.is_empty() && !tally.is_empty() {
+                    out("\n");
+                }
+                out(&report.text);
+                tally.push(report.outcome);
+                worst = worst.max(report.exit);
+            }
+            Err(e) => worst = worst.max(report(&e)),
+        }
+    }
+    if !args.json && !args.quiet && inputs.len() > 1 {
+        out("\n");
+        out(&batch_summary(inputs.len(), &tally));
+    }
+    worst
+}
+
+/// `name`, or `name-2`, `name-3`, ... if already used in this batch.
+fn unique_name(used: &mut HashMap<String, usize>, name: &str) -> String {
+    let count = used.entry(name.to_owned()).or_insert(0);
+    *count += 1;
+    if *count == 1 {
+        return name.to_owned();
+    }
+    let mut k = *count;
+    loop {
+        let candidate = format!("{name}-{k}");
+        if !used.contains_key(&candidate) {
+            let _ = used.insert(candidate.clone(), 1);
+            return candidate;
+        }
+        k += 1;
+    }
+}
+
+fn batch_summary(total: usize, outcomes: &[&str]) -> String {
+    let mut counts: Vec<(&str, usize)> = Vec::new();
+    for o in outcomes {
+        match counts.iter_mut().find(|(n, _)| n == o) {
+            Some((_, c)) => *c += 1,
+            None => counts.push((o, 1)),
+        }
+    }
+    let parts: Vec<String> = counts.iter().map(|(n, c)| format!("{c} {n}")).collect();
+    let failed = total - outcomes.len();
+    let mut s = format!("{total} scenarios: {}", parts.join(", "));
+    if failed > 0 {
+        if !parts.is_empty() {
+            s.push_str(", ");
+        }
+        s.push_str(&format!("{failed} failed"));
+    }
+    s.push('\n');
+    s
+}
+
+/// What one run gives: its exit status, its outcome's name and the text to print.
+struct RunReport {
+    exit: Exit,
+    outcome: &'static str,
+    text: String,
+}
+
+/// Run one loaded scenario, write its files and make its report (table or JSON line).
+fn run_one(
+    loaded: &Loaded,
+    stem: &str,
+    args: &RunArgs,
+    progress: &mut Progress,
+) -> Result<RunReport, CliError> {
+    let result = simulate(&loaded.setup, progress).map_err(|e| match e {
+        SimError::Ode(_) | SimError::Cancelled { .. } => CliError::Sim {
+            scenario: loaded.name.clone(),
+            error: Box::new(e),
+        },
+        other => CliError::from(loaded.scenario.locate_sim_error(&other)),
+    })?;
+    progress.clear();
+    let protected = protected_paths(&loaded.inputs);
+    let traj = args.out.join(format!("{stem}.csv"));
+    let reads = args.out.join(format!("{stem}-readings.csv"));
+    let svg_path = args.out.join(format!("{stem}.svg"));
+    write_output(
+        &traj,
+        trajectory_csv(&result.samples).as_bytes(),
+        &protected,
+    )?;
+    write_output(
+        &reads,
+        readings_csv(&result.readings).as_bytes(),
+        &protected,
+    )?;
+    let svg = render_svg(
+        &loaded.name,
+        loaded.scenario.description.as_deref(),
+        &loaded.setup,
+        &result,
+    )
+    .map_err(|e| CliError::Plot {
+        scenario: loaded.name.clone(),
+        message: e.0,
+    })?;
+    write_output(&svg_path, svg.as_bytes(), &protected)?;
+    let files = OutputFiles {
+        trajectory: traj.display().to_string(),
+        readings: reads.display().to_string(),
+        svg: svg_path.display().to_string(),
+    };
+    let source = loaded.source.label();
+    let text = if args.json {
+        let mut line = run_json(&loaded.name, &source, &result, &files);
+        line.push('\n');
+        line
+    } else if args.quiet {
+        String::new()
+    } else {
+        run_table(&loaded.name, &source, &result, &files)
+    };
+    let exit = if result.outcome.name() == "reached" {
+        Exit::Success
+    } else {
+        Exit::NotReached
+    };
+    Ok(RunReport {
+        exit,
+        outcome: result.outcome.name(),
+        text,
+    })
+}
+
+fn protected_paths(inputs: &[PathBuf]) -> HashSet<PathBuf> {
+    inputs
+        .iter()
+        .filter_map(|p| fs::canonicalize(p).ok())
+        .collect()
+}
+
+/// Write `bytes` to `path`, unless `path` is one of the (canonical) `protected` inputs.
+fn write_output(path: &Path, bytes: &[u8], protected: &HashSet<PathBuf>) -> Result<(), CliError> {
+    if let Ok(canon) = fs::canonicalize(path)
+        && protected.contains(&canon)
+    {
+        return Err(CliError::WouldOverwriteInput {
+            path: path.to_path_buf(),
+        });
+    }
+    fs::write(path, bytes).map_err(|e| CliError::io(path, "write", e))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::CommandFactory;
+
+    #[test]
+    fn command_line_definition_is_consistent() {
+        Cli::command().debug_assert();
+    }
+
+    #[test]
+    fn run_without_arguments_has_the_documented_defaults() {
+        let cli = Cli::try_parse_from(["vff", "run"]).unwrap();
+        let Command::Run(a) = cli.command else {
+            panic!("not run")
+        };
+        assert!(a.files.is_empty() && a.builtin.is_empty() && a.set.is_empty());
+        assert_eq!(a.out, PathBuf::from("out"));
+        assert!(!a.json && !a.quiet);
+    }
+
+    #[test]
+    fn set_arguments_are_kept_in_order() {
+        let cli = Cli::try_parse_from([
+            "vff",
+            "run",
+            "--set",
+            "controller.k1=5",
+            "--set",
+            "controller.k1=6",
+        ])
+        .unwrap();
+        let Command::Run(a) = cli.command else {
+            panic!("not run")
+        };
+        assert_eq!(a.set[0].1, "5");
+        assert_eq!(a.set[1].1, "6");
+    }
+
+    #[test]
+    fn unknown_builtin_is_rejected_by_the_parser() {
+        assert!(Cli::try_parse_from(["vff", "run", "--builtin", "nope"]).is_err());
+    }
+
+    #[test]
+    fn files_and_builtin_conflict() {
+        assert!(Cli::try_parse_from(["vff", "run", "a.toml", "--builtin", "paper-fig1"]).is_err());
+    }
+
+    #[test]
+    fn help_documents_the_exit_codes() {
+        let help = Cli::command().render_long_help().to_string();
+        assert!(help.contains("Exit codes"), "{help}");
+        assert!(help.contains("4  the simulation failed"));
+    }
+
+    #[test]
+    fn repeated_names_get_a_suffix() {
+        let mut used = HashMap::new();
+        assert_eq!(unique_name(&mut used, "a"), "a");
+        assert_eq!(unique_name(&mut used, "a"), "a-2");
+        assert_eq!(unique_name(&mut used, "a"), "a-3");
+    }
+
+    #[test]
+    fn batch_summary_counts_outcomes_and_failures() {
+        assert_eq!(
+            batch_summary(4, &["reached", "stuck", "reached"]),
+            "4 scenarios: 2 reached, 1 stuck, 1 failed\n"
+        );
+    }
+
+    #[test]
+    fn output_never_overwrites_a_protected_input() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("s.csv");
+        fs::write(&p, "keep").unwrap();
+        let protected = protected_paths(core::slice::from_ref(&p));
+        let e = write_output(&p, b"new", &protected).unwrap_err();
+        assert!(matches!(e, CliError::WouldOverwriteInput { .. }));
+        assert_eq!(fs::read_to_string(&p).unwrap(), "keep");
+    }
+}

@@ -1,0 +1,278 @@
+//! Reading scenarios: from files or the built-ins, with `--set` overrides and the ROS map a
+//! scenario's `world.map` names.
+//!
+//! `world.map` is resolved relative to the scenario file's folder; a map given (or changed)
+//! by a `--set world.map=...` override, or named by a built-in scenario, is resolved relative
+//! to the current directory.
+
+use std::fs;
+use std::path::{Path, PathBuf};
+
+use vff_core::rosmap::OccupancyMap;
+use vff_core::scenario::Scenario;
+use vff_core::sim::Setup;
+
+use crate::error::CliError;
+use crate::rosmap::load_ros_map_with_files;
+
+/// Where a scenario came from.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Source {
+    /// A scenario file, as named on the command line.
+    File(PathBuf),
+    /// A built-in scenario.
+    Builtin(String),
+}
+
+impl Source {
+    /// How messages name the source: the path as given, or `--builtin NAME`.
+    pub fn label(&self) -> String {
+        match self {
+            Self::File(p) => p.display().to_string(),
+            Self::Builtin(n) => format!("--builtin {n}"),
+        }
+    }
+}
+
+/// A scenario ready to run: parsed, overridden, its map loaded and its setup built.
+#[derive(Debug, Clone)]
+pub struct Loaded {
+    /// The scenario's name: its `name` key, else the file's stem or the built-in's name.
+    pub name: String,
+    /// Where it came from.
+    pub source: Source,
+    /// The scenario (overrides applied).
+    pub scenario: Scenario,
+    /// The ROS map `world.map` names, loaded.
+    pub map: Option<OccupancyMap>,
+    /// The simulation setup.
+    pub setup: Setup,
+    /// Every file read for it (scenario, map YAML, map image), so outputs never overwrite
+    /// them.
+    pub inputs: Vec<PathBuf>,
+}
+
+/// Parse a `--set` argument `key.path=value` into its key and value text.
+pub fn parse_override(arg: &str) -> Result<(String, String), String> {
+    match arg.split_once('=') {
+        Some((k, v)) if !k.trim().is_empty() => Ok((k.trim().to_owned(), v.to_owned())),
+        _ => Err(format!(
+            "`{arg}` is not KEY=VALUE (e.g. controller.k1=5 or sim.mode=continuous)"
+        )),
+    }
+}
+
+/// Read a text file; a file that is not UTF-8 is bad input, not an I/O error.
+fn read_text(path: &Path) -> Result<String, CliError> {
+    let bytes = fs::read(path).map_err(|e| CliError::io(path, "read", e))?;
+    String::from_utf8(bytes).map_err(|e| {
+        CliError::Usage(format!(
+            "{}: not UTF-8 text (invalid byte at offset {})",
+            path.display(),
+            e.utf8_error().valid_up_to()
+        ))
+    })
+}
+
+/// Load the scenario file at `path` and apply `overrides` in order.
+pub fn load_file(path: &Path, overrides: &[(String, String)]) -> Result<Loaded, CliError> {
+    let text = read_text(path)?;
+    let label = path.display().to_string();
+    let scenario = Scenario::from_toml_str(&text, &label)?;
+    let stem = path
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "scenario".to_owned());
+    let base = path.parent().map(Path::to_path_buf).unwrap_or_default();
+    finish(
+        scenario,
+        stem,
+        Source::File(path.to_path_buf()),
+        &base,
+        overrides,
+        vec![path.to_path_buf()],
+    )
+}
+
+/// Load the built-in scenario `name` and apply `overrides` in order.
+pub fn load_builtin(name: &str, overrides: &[(String, String)]) -> Result<Loaded, CliError> {
+    let scenario = match Scenario::builtin(name) {
+        Some(s) => s?,
+        None => {
+            let names: Vec<&str> = vff_core::scenario::builtin_names().collect();
+            return Err(CliError::Usage(format!(
+                "no built-in scenario `{name}`; the built-ins are: {}",
+                names.join(", ")
+            )));
+        }
+    };
+    finish(
+        scenario,
+        name.to_owned(),
+        Source::Builtin(name.to_owned()),
+        Path::new(""),
+        overrides,
+        Vec::new(),
+    )
+}
+
+fn finish(
+    mut scenario: Scenario,
+    fallback_name: String,
+    source: Source,
+    base: &Path,
+    overrides: &[(String, String)],
+    mut inputs: Vec<PathBuf>,
+) -> Result<Loaded, CliError> {
+    let map_in_file = scenario.world.map.clone();
+    for (key, value) in overrides {
+        scenario.set_override(key, value)?;
+    }
+    let map = match scenario.world.map.clone() {
+        None => None,
+        Some(m) => {
+            // A map the file names is relative to the file; one from --set to the cwd.
+            let from_file = map_in_file.as_deref() == Some(m.as_str());
+            let path = if from_file {
+                base.join(&m)
+            } else {
+                PathBuf::from(&m)
+            };
+            let (map, files) = load_ros_map_with_files(&path).map_err(|error| CliError::Map {
+                scenario: source.label(),
+                error,
+            })?;
+            inputs.push(files.yaml);
+            inputs.push(files.image);
+            Some(map)
+        }
+    };
+    let setup = scenario.to_setup_with_map(map.as_ref())?;
+    let name = match scenario.name.as_deref() {
+        Some(n) if !n.trim().is_empty() => n.trim().to_owned(),
+        _ => fallback_name,
+    };
+    Ok(Loaded {
+        name,
+        source,
+        scenario,
+        map,
+        setup,
+        inputs,
+    })
+}
+
+/// A name made safe to use as a file name: anything but ASCII letters, digits, `-`, `_` and
+/// `.` becomes `_`; a leading `.` too (no hidden files, no `..`).
+pub fn file_safe_name(name: &str) -> String {
+    let mut s: String = name
+        .chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || matches!(c, '-' | '_' | '.') {
+                c
+            } else {
+                '_'
+            }
+        })
+        .collect();
+    if s.starts_with('.') {
+        s.replace_range(..1, "_");
+    }
+    if s.is_empty() {
+        s.push_str("scenario");
+    }
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::error::Exit;
+
+    #[test]
+    fn override_splits_at_the_first_equals_sign() {
+        assert_eq!(
+            parse_override("world.map=a=b.yaml"),
+            Ok(("world.map".to_owned(), "a=b.yaml".to_owned()))
+        );
+    }
+
+    #[test]
+    fn override_without_equals_sign_is_rejected() {
+        assert!(parse_override("controller.k1").is_err());
+        assert!(parse_override("=3").is_err());
+    }
+
+    #[test]
+    fn file_safe_name_replaces_separators_and_leading_dot() {
+        assert_eq!(file_safe_name("paper-fig2b"), "paper-fig2b");
+        assert_eq!(file_safe_name("../etc/x y"), "_._etc_x_y");
+        assert_eq!(file_safe_name(""), "scenario");
+    }
+
+    #[test]
+    fn builtin_takes_its_name_and_applies_overrides() {
+        let o = vec![("controller.k1".to_owned(), "3".to_owned())];
+        let l = load_builtin("paper-fig1", &o).unwrap();
+        assert_eq!(l.name, "paper-fig1");
+        assert_eq!(l.setup.navigator.controller.k1, 3.0);
+        assert!(l.inputs.is_empty());
+    }
+
+    #[test]
+    fn unknown_builtin_is_bad_usage_listing_the_names() {
+        let e = load_builtin("paper-fig9", &[]).unwrap_err();
+        assert_eq!(e.exit(), Exit::BadInput);
+        assert!(e.to_string().contains("paper-fig2b"));
+    }
+
+    #[test]
+    fn missing_file_is_an_io_error_naming_it() {
+        let e = load_file(Path::new("/nonexistent/dir/s.toml"), &[]).unwrap_err();
+        assert_eq!(e.exit(), Exit::Io);
+        assert!(e.to_string().contains("/nonexistent/dir/s.toml"));
+    }
+
+    #[test]
+    fn file_without_name_key_is_named_by_its_stem() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("my-run.toml");
+        fs::write(
+            &p,
+            "[target]\nposition = [1.0, 0.0]\n[sensor]\nkind = \"ideal\"\n",
+        )
+        .unwrap();
+        let l = load_file(&p, &[]).unwrap();
+        assert_eq!(l.name, "my-run");
+        assert_eq!(l.inputs, vec![p]);
+    }
+
+    #[test]
+    fn map_in_a_file_is_resolved_relative_to_the_file() {
+        let dir = tempfile::tempdir().unwrap();
+        let sub = dir.path().join("maps");
+        fs::create_dir(&sub).unwrap();
+        fs::write(
+            sub.join("m.yaml"),
+            "image: m.pgm\nresolution: 0.5\norigin: [0, 0, 0]\n",
+        )
+        .unwrap();
+        // 4 x 4, all free but one occupied pixel at the top-right.
+        let mut pgm = b"P5\n4 4\n255\n".to_vec();
+        let mut px = [254u8; 16];
+        px[3] = 0;
+        pgm.extend_from_slice(&px);
+        fs::write(sub.join("m.pgm"), &pgm).unwrap();
+        let p = dir.path().join("s.toml");
+        fs::write(
+            &p,
+            "[robot]\nstart = [0.5, 0.5, 0.0]\nradius = 0.1\n[target]\nposition = [1.0, 0.5]\n\
+             [sensor]\nkind = \"ideal\"\n[world]\nmap = \"maps/m.yaml\"\n",
+        )
+        .unwrap();
+        let l = load_file(&p, &[]).unwrap();
+        assert!(l.map.is_some());
+        assert_eq!(l.setup.world.len(), 1);
+        assert_eq!(l.inputs.len(), 3);
+    }
+}

@@ -1,0 +1,448 @@
+//! Integration tests of the `vff` binary: commands, output files, exit codes, ROS maps.
+
+use std::fs;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use serde_json::Value;
+
+const TB3_DIR: &str = "/work/shared/data/maps/turtlebot3_world";
+
+fn vff(dir: &Path, args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_vff"))
+        .current_dir(dir)
+        .args(args)
+        .output()
+        .expect("the vff binary runs")
+}
+
+fn stdout(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+fn code(o: &Output) -> i32 {
+    o.status.code().expect("exited normally")
+}
+
+/// The JSON objects printed by `--json`, one per line.
+fn json_lines(o: &Output) -> Vec<Value> {
+    stdout(o)
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap_or_else(|e| panic!("bad JSON {l}: {e}")))
+        .collect()
+}
+
+fn write(dir: &Path, name: &str, text: &str) -> PathBuf {
+    let p = dir.join(name);
+    fs::write(&p, text).unwrap();
+    p
+}
+
+/// A scenario with a wall across the direct line and no repulsion: it collides.
+const WALL_NO_REPULSION: &str = r#"
+name = "wall"
+[robot]
+start = [0.0, 0.0, 0.0]
+[target]
+position = [2.0, 0.0]
+[vff]
+fcr = 0
+[sensor]
+kind = "ideal"
+[sim]
+t_max = 30
+[[world.obstacles]]
+kind = "segment"
+from = [1.0, -1.0]
+to = [1.0, 1.0]
+"#;
+
+#[test]
+fn list_shows_the_builtins_with_descriptions() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = vff(dir.path(), &["list"]);
+    assert_eq!(code(&o), 0);
+    let text = stdout(&o);
+    let line = text
+        .lines()
+        .find(|l| l.starts_with("paper-fig2b "))
+        .unwrap_or_else(|| panic!("no paper-fig2b in:\n{text}"));
+    assert!(line.contains("k1 = 7"), "{line}");
+    assert!(text.lines().any(|l| l.starts_with("u-trap ")));
+}
+
+#[test]
+fn run_builtin_fig1_as_json_reaches_and_writes_its_files() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("res");
+    let o = vff(
+        dir.path(),
+        &["run", "--builtin", "paper-fig1", "--out", "res", "--json"],
+    );
+    assert_eq!(code(&o), 0, "{}", stderr(&o));
+    let runs = json_lines(&o);
+    assert_eq!(runs.len(), 1);
+    assert_eq!(runs[0]["outcome"], "reached");
+
+    let csv = fs::read_to_string(out.join("paper-fig1.csv")).unwrap();
+    let mut lines = csv.lines();
+    assert_eq!(lines.next(), Some("t,x,y,theta,v,omega,clearance"));
+    let rows: Vec<Vec<f64>> = lines
+        .map(|l| l.split(',').map(|f| f.parse::<f64>().unwrap()).collect())
+        .collect();
+    assert!(rows.len() > 10);
+    assert!(rows.iter().all(|r| r.len() == 7));
+    assert_eq!(rows[0][0], 0.0, "first row at t = 0");
+    assert!(rows.windows(2).all(|w| w[1][0] > w[0][0]), "time increases");
+
+    let readings = fs::read_to_string(out.join("paper-fig1-readings.csv")).unwrap();
+    assert!(readings.starts_with("t,angle,bearing,range,x,y,theta\n"));
+
+    let svg = fs::read_to_string(out.join("paper-fig1.svg")).unwrap();
+    assert!(svg.starts_with("<svg"), "{}", &svg[..40.min(svg.len())]);
+    assert!(svg.trim_end().ends_with("</svg>"));
+    assert!(svg.contains("<polyline") || svg.contains("<path"));
+    assert_eq!(svg.matches("<text").count(), svg.matches("</text>").count());
+}
+
+#[test]
+fn run_without_arguments_runs_paper_fig2b_into_out() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = vff(dir.path(), &["run"]);
+    assert_eq!(code(&o), 0, "{}", stderr(&o));
+    for f in [
+        "paper-fig2b.csv",
+        "paper-fig2b-readings.csv",
+        "paper-fig2b.svg",
+    ] {
+        assert!(dir.path().join("out").join(f).is_file(), "missing out/{f}");
+    }
+    let text = stdout(&o);
+    assert!(text.starts_with("paper-fig2b: reached at t = "), "{text}");
+    assert!(text.contains("zigzag_index") && text.contains("nfev"));
+}
+
+#[test]
+fn json_output_has_every_documented_field() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = vff(dir.path(), &["run", "--builtin", "paper-fig2b", "--json"]);
+    assert_eq!(code(&o), 0, "{}", stderr(&o));
+    let runs = json_lines(&o);
+    let r = &runs[0];
+    assert_eq!(r["scenario"], "paper-fig2b");
+    assert!(r["outcome_time"].as_f64().unwrap() > 0.0);
+    assert!(r["outcome_position"].is_null());
+    let metrics = r["metrics"].as_object().unwrap();
+    for name in [
+        "time_to_goal",
+        "path_length",
+        "path_ratio",
+        "min_clearance",
+        "zigzag_index",
+        "readings",
+        "sensing_fraction",
+    ] {
+        assert!(metrics.contains_key(name), "no metric {name}");
+    }
+    assert!(r["stats"]["nfev"].as_u64().unwrap() > 0);
+    assert!(r["stats"]["naccept"].as_u64().unwrap() > 0);
+    assert!(r["stats"]["nreject"].is_u64());
+    assert_eq!(r["files"]["svg"], "out/paper-fig2b.svg");
+}
+
+#[test]
+fn check_of_a_bad_file_gives_file_line_column_and_exit_2() {
+    let dir = tempfile::tempdir().unwrap();
+    let _ = write(
+        dir.path(),
+        "bad.toml",
+        "[target]\nposition = [1.0, 0.0]\n[controller]\nk1 = -3\n",
+    );
+    let o = vff(dir.path(), &["check", "bad.toml"]);
+    assert_eq!(code(&o), 2);
+    let err = stderr(&o);
+    assert!(err.contains("bad.toml:4:6: controller.k1 = -3"), "{err}");
+}
+
+#[test]
+fn check_of_a_good_file_prints_ok() {
+    let dir = tempfile::tempdir().unwrap();
+    let _ = write(dir.path(), "good.toml", WALL_NO_REPULSION);
+    let o = vff(dir.path(), &["check", "good.toml"]);
+    assert_eq!(code(&o), 0, "{}", stderr(&o));
+    assert_eq!(stdout(&o), "good.toml: ok\n");
+}
+
+#[test]
+fn shown_builtin_passes_check() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = vff(dir.path(), &["show", "paper-fig2b"]);
+    assert_eq!(code(&o), 0);
+    let _ = write(dir.path(), "copy.toml", &stdout(&o));
+    let c = vff(dir.path(), &["check", "copy.toml"]);
+    assert_eq!(code(&c), 0, "{}", stderr(&c));
+}
+
+#[test]
+fn set_typo_gets_a_suggestion_and_exit_2() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = vff(
+        dir.path(),
+        &["run", "--builtin", "paper-fig1", "--set", "controller.k3=1"],
+    );
+    assert_eq!(code(&o), 2);
+    let err = stderr(&o);
+    assert!(
+        err.contains("controller.k3") && err.contains("did you mean"),
+        "{err}"
+    );
+    assert!(!dir.path().join("out/paper-fig1.csv").exists());
+}
+
+#[test]
+fn set_overrides_apply_in_order() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = vff(
+        dir.path(),
+        &[
+            "run",
+            "--builtin",
+            "paper-fig1",
+            "--json",
+            "--set",
+            "sim.t_max=1",
+            "--set",
+            "sim.t_max=2",
+        ],
+    );
+    assert_eq!(
+        code(&o),
+        1,
+        "the last override (2 s) is too short to arrive"
+    );
+    let r = &json_lines(&o)[0];
+    assert_eq!(r["outcome"], "timeout");
+    assert!(
+        (r["outcome_time"].as_f64().unwrap() - 2.0).abs() < 0.1,
+        "{r}"
+    );
+}
+
+#[test]
+fn missing_file_exits_3_naming_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = vff(dir.path(), &["run", "no-such-scenario.toml"]);
+    assert_eq!(code(&o), 3);
+    assert!(
+        stderr(&o).contains("no-such-scenario.toml"),
+        "{}",
+        stderr(&o)
+    );
+}
+
+#[test]
+fn builtin_u_trap_does_not_reach_and_exits_1() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = vff(dir.path(), &["run", "--builtin", "u-trap", "--json"]);
+    assert_eq!(code(&o), 1, "{}", stderr(&o));
+    assert_ne!(json_lines(&o)[0]["outcome"], "reached");
+}
+
+#[test]
+fn wall_without_repulsion_collides_with_exit_1_and_position() {
+    let dir = tempfile::tempdir().unwrap();
+    let _ = write(dir.path(), "wall.toml", WALL_NO_REPULSION);
+    let o = vff(dir.path(), &["run", "wall.toml", "--json"]);
+    assert_eq!(code(&o), 1, "{}", stderr(&o));
+    let r = &json_lines(&o)[0];
+    assert_eq!(r["outcome"], "collided");
+    let x = r["outcome_position"][0].as_f64().unwrap();
+    // The robot's disc (radius 0.15) touches the wall at x = 1.
+    assert!((x - 0.85).abs() < 0.02, "{r}");
+    assert!(r["metrics"]["time_to_goal"].is_null());
+}
+
+#[test]
+fn batch_attempts_every_input_and_exits_with_the_worst_code() {
+    let dir = tempfile::tempdir().unwrap();
+    let _ = write(dir.path(), "wall.toml", WALL_NO_REPULSION);
+    let o = vff(dir.path(), &["run", "wall.toml", "missing.toml", "--json"]);
+    assert_eq!(code(&o), 3);
+    assert_eq!(json_lines(&o).len(), 1, "the good file still ran");
+    assert!(dir.path().join("out/wall.csv").is_file());
+}
+
+#[test]
+fn piped_batch_shows_no_progress() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = vff(
+        dir.path(),
+        &[
+            "run",
+            "--builtin",
+            "paper-fig1",
+            "--builtin",
+            "paper-fig2b",
+            "--json",
+        ],
+    );
+    assert_eq!(code(&o), 0);
+    assert_eq!(stderr(&o), "", "nothing on a piped stderr");
+    assert_eq!(json_lines(&o).len(), 2);
+}
+
+#[test]
+fn quiet_prints_nothing_but_writes_the_files() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = vff(dir.path(), &["run", "--builtin", "paper-fig1", "--quiet"]);
+    assert_eq!(code(&o), 0);
+    assert_eq!(stdout(&o), "");
+    assert!(dir.path().join("out/paper-fig1.svg").is_file());
+}
+
+#[test]
+fn input_file_is_never_modified_even_with_out_in_its_folder() {
+    let dir = tempfile::tempdir().unwrap();
+    // A scenario file named like the trajectory output it would produce.
+    let text = WALL_NO_REPULSION.replace("name = \"wall\"", "name = \"s\"");
+    let p = write(dir.path(), "s.csv", &text);
+    let o = vff(dir.path(), &["run", "s.csv", "--out", "."]);
+    assert_eq!(code(&o), 3, "{}", stderr(&o));
+    assert!(stderr(&o).contains("input"), "{}", stderr(&o));
+    assert_eq!(fs::read_to_string(&p).unwrap(), text);
+}
+
+#[test]
+fn help_documents_exit_codes() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = vff(dir.path(), &["run", "--help"]);
+    assert_eq!(code(&o), 0);
+    let text = stdout(&o);
+    assert!(text.contains("Exit codes") && text.contains("4  the simulation failed"));
+    let top = vff(dir.path(), &["--help"]);
+    assert!(stdout(&top).contains("3  a file could not be read or written"));
+}
+
+#[test]
+fn unknown_subcommand_or_builtin_is_usage_error_2() {
+    let dir = tempfile::tempdir().unwrap();
+    assert_eq!(code(&vff(dir.path(), &["fly"])), 2);
+    assert_eq!(code(&vff(dir.path(), &["run", "--builtin", "nope"])), 2);
+    assert_eq!(code(&vff(dir.path(), &["show", "nope"])), 2);
+}
+
+/// A 40 x 40 map of 0.1 m cells (4 m square, origin at (-2, -2)) with an occupied block
+/// 0.4 m wide across the direct line at x in [0.4, 0.8), y in [-0.6, 0.6).
+fn write_tiny_map(dir: &Path) {
+    let (w, h) = (40usize, 40usize);
+    let mut px = vec![254u8; w * h];
+    for row in 0..h {
+        // Image row 0 is the top (highest y): y of the row's bottom edge.
+        let y = -2.0 + 0.1 * (h - 1 - row) as f64;
+        for (col, p) in px.iter_mut().skip(row * w).take(w).enumerate() {
+            let x = -2.0 + 0.1 * col as f64;
+            if (0.39..0.79).contains(&x) && (-0.61..0.59).contains(&y) {
+                *p = 0;
+            }
+        }
+    }
+    let mut pgm = format!("P5\n# tiny test map\n{w} {h}\n255\n").into_bytes();
+    pgm.extend_from_slice(&px);
+    let maps = dir.join("maps");
+    fs::create_dir_all(&maps).unwrap();
+    fs::write(maps.join("tiny.pgm"), pgm).unwrap();
+    fs::write(
+        maps.join("tiny.yaml"),
+        "image: tiny.pgm\nresolution: 0.1\norigin: [-2.0, -2.0, 0.0]\nnegate: 0\n\
+         occupied_thresh: 0.65\nfree_thresh: 0.196\n",
+    )
+    .unwrap();
+}
+
+const MAP_SCENARIO: &str = r#"
+name = "tiny-map"
+[robot]
+start = [-1.2, 0.0, 0.0]
+radius = 0.1
+[target]
+position = [1.5, 0.0]
+[sensor]
+kind = "ideal"
+[sim]
+t_max = 40
+[world]
+map = "maps/tiny.yaml"
+"#;
+
+#[test]
+fn ros_map_scenario_loads_its_map_relative_to_the_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let scen = dir.path().join("scen");
+    fs::create_dir(&scen).unwrap();
+    write_tiny_map(&scen);
+    let _ = write(&scen, "s.toml", MAP_SCENARIO);
+    // Run from the temp dir, not the scenario's folder: the map is found next to the file.
+    let o = vff(dir.path(), &["run", "scen/s.toml", "--json"]);
+    assert!(code(&o) <= 1, "{}", stderr(&o));
+    let r = &json_lines(&o)[0];
+    let min_clearance = r["metrics"]["min_clearance"].as_f64();
+    // Without the map's block the world would be empty and the clearance infinite (null).
+    let c = min_clearance.unwrap_or_else(|| panic!("no finite clearance: {r}"));
+    assert!(c.is_finite() && c < 1.0, "{r}");
+    let svg = fs::read_to_string(dir.path().join("out/tiny-map.svg")).unwrap();
+    assert!(svg.contains("<polygon"), "the map's block is drawn");
+}
+
+#[test]
+fn ros_map_missing_image_exits_3_naming_the_image() {
+    let dir = tempfile::tempdir().unwrap();
+    write_tiny_map(dir.path());
+    fs::remove_file(dir.path().join("maps/tiny.pgm")).unwrap();
+    let _ = write(dir.path(), "s.toml", MAP_SCENARIO);
+    let o = vff(dir.path(), &["check", "s.toml"]);
+    assert_eq!(code(&o), 3);
+    let err = stderr(&o);
+    assert!(err.contains("tiny.pgm") && err.contains("s.toml"), "{err}");
+}
+
+#[test]
+fn ros_map_bad_image_exits_2_naming_the_image() {
+    let dir = tempfile::tempdir().unwrap();
+    write_tiny_map(dir.path());
+    fs::write(dir.path().join("maps/tiny.pgm"), b"P6\n1 1\n255\n\x00").unwrap();
+    let _ = write(dir.path(), "s.toml", MAP_SCENARIO);
+    let o = vff(dir.path(), &["check", "s.toml"]);
+    assert_eq!(code(&o), 2);
+    assert!(stderr(&o).contains("tiny.pgm"), "{}", stderr(&o));
+}
+
+#[test]
+fn turtlebot3_world_map_runs_a_short_scenario() {
+    let yaml = Path::new(TB3_DIR).join("map.yaml");
+    if !yaml.is_file() {
+        println!("skipping: {TB3_DIR} is absent (test data not in this checkout)");
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    // Along the free lane between the pillar rows at y = 0 and y = -1.1.
+    let text = format!(
+        "name = \"tb3\"\n[robot]\nstart = [-1.8, -0.55, 0.0]\nradius = 0.1\n\
+         [target]\nposition = [0.0, -0.55]\n[sensor]\nkind = \"ideal\"\n[sim]\nt_max = 20\n\
+         [world]\nmap = \"{}\"\n",
+        yaml.display()
+    );
+    let _ = write(dir.path(), "tb3.toml", &text);
+    let o = vff(dir.path(), &["run", "tb3.toml", "--json"]);
+    assert!(code(&o) <= 1, "{}", stderr(&o));
+    let r = &json_lines(&o)[0];
+    let c = r["metrics"]["min_clearance"].as_f64().unwrap_or(f64::NAN);
+    assert!(
+        c.is_finite() && c > 0.0,
+        "the map's walls are obstacles: {r}"
+    );
+    assert!(dir.path().join("out/tb3.svg").is_file());
+}
