@@ -50,6 +50,8 @@ pub mod metrics;
 pub mod navigator;
 pub mod ode;
 pub mod readings;
+#[cfg(feature = "mcap")]
+pub mod record;
 pub mod rosmap;
 #[cfg(feature = "serde")]
 pub mod scenario;
