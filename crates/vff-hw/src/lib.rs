@@ -1,0 +1,55 @@
+//! # vff-hw
+//!
+//! Hardware drivers for the vff robot, over [`embedded_hal`] 1.0 traits so they run on a
+//! Linux single-board computer, a microcontroller or an emulation alike:
+//!
+//! - [`srf08`]: the Devantech SRF-08 ultrasonic range finder on I2C ([`Srf08`]), with a
+//!   non-blocking start / poll / read API so ranging overlaps driving.
+//! - [`stepper`]: a 4-phase unipolar driver ([`Uln2003`], 28BYJ-48) and a STEP/DIR driver
+//!   ([`StepDir`], A4988 / DRV8825), both behind the [`Stepper`] trait, plus a trapezoidal
+//!   [`Ramp`] planner, a [`RateLimiter`] and a [`StepAccumulator`].
+//! - [`turret`]: the sonar turret ([`Turret`]) on any [`Stepper`]: angle <-> steps, the
+//!   allowed shortest move within the cable limits, settle time, move durations.
+//! - [`drive`]: the differential drive ([`DiffDrive`]) on two [`Stepper`]s: `(v, omega)` to
+//!   wheel step rates with radius-preserving saturation, step generation, and odometry
+//!   producing a [`vff_core::math::Pose2`].
+//! - [`robot`]: the robot loop ([`Robot`]) driving a [`vff_core::navigator::Navigator`] over
+//!   traits for the range sensor, turret, drive and clock, with the safety stops.
+//! - [`config`]: the robot configuration file ([`Config`], TOML) and building the robot
+//!   from it on any hardware ([`Config::assemble`]).
+//! - [`sim`]: emulated hardware ([`sim::SimRig`]: an SRF-08 on an emulated I2C bus, stepper
+//!   motors behind emulated pins, a simulated clock) for hardware-in-the-loop runs.
+//!
+//! **Units are SI** at every interface: metres, seconds, radians (counter-clockwise,
+//! robot forward axis = 0 for the turret), m/s and rad/s. Motor quantities are in steps,
+//! steps/s and steps/s^2; chip timings in nanoseconds, as the datasheets give them; sensor
+//! readings keep the sensor's unit in a typed [`srf08::Distance`] with conversions to
+//! metres.
+//!
+//! The traits: the drivers consume [`embedded_hal::i2c::I2c`],
+//! [`embedded_hal::digital::OutputPin`] and [`embedded_hal::delay::DelayNs`]; the turret and
+//! drive consume this crate's [`Stepper`]. Each module has its own typed `Error` enum
+//! wrapping the bus or pin error; parameter errors are [`vff_core::ParamError`]s naming
+//! the configuration key (`turret.step_rate`, `drive.wheel_radius`, `srf08.max_gain`, ...).
+//! Nothing allocates.
+#![warn(missing_docs)]
+
+pub mod config;
+pub mod drive;
+pub mod robot;
+pub mod sim;
+pub mod srf08;
+pub mod stepper;
+pub mod turret;
+mod util;
+
+pub use config::Config;
+pub use robot::{Robot, StopReason};
+
+pub use drive::{DiffDrive, DriveConfig, Odometry, WheelRates, WheelSteps};
+pub use srf08::{Address, DEFAULT_ADDRESS, Distance, Srf08, Unit};
+pub use stepper::{
+    Direction, DriverTiming, Microstep, ModeTable, Ramp, RateLimiter, Sequence, StepAccumulator,
+    StepDir, Stepper, Uln2003,
+};
+pub use turret::{Turret, TurretConfig};

@@ -1,0 +1,143 @@
+//! The `vff-robot` binary: exit codes, messages, a run against the emulation.
+
+use std::path::PathBuf;
+use std::process::{Command, Output};
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_vff-robot"))
+}
+
+/// A config file with `text` in a fresh temporary directory.
+fn config_file(name: &str, text: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("vff-robot-cli-{}-{name}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("robot.toml");
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+const GOOD: &str = "[controller]\nv_max = 0.15\n";
+
+fn run(args: &[&str]) -> (i32, String, String) {
+    let Output {
+        status,
+        stdout,
+        stderr,
+    } = bin().args(args).output().unwrap();
+    (
+        status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&stdout).into_owned(),
+        String::from_utf8_lossy(&stderr).into_owned(),
+    )
+}
+
+#[test]
+fn help_documents_the_exit_codes() {
+    let (code, out, _) = run(&["--help"]);
+    assert_eq!(code, 0);
+    for needle in [
+        "--config",
+        "--sim",
+        "--record",
+        "--target",
+        "EXIT CODES",
+        "5   interrupted",
+    ] {
+        assert!(out.contains(needle), "{needle}");
+    }
+}
+
+#[test]
+fn a_run_against_the_emulation_arrives() {
+    let cfg = config_file("arrive", GOOD);
+    let (code, out, err) = run(&["--config", cfg.to_str().unwrap(), "--sim", "post"]);
+    assert_eq!(code, 0, "{out}\n{err}");
+    assert!(
+        out.contains("outcome:        arrived at the target"),
+        "{out}"
+    );
+    assert!(
+        out.contains("motors:         stopped and de-energised"),
+        "{out}"
+    );
+    assert!(
+        err.contains("start: pose (0.000, 0.000, 0.000 rad), target (-1.000, 1.000)"),
+        "{err}"
+    );
+}
+
+#[test]
+fn a_scenario_and_a_target_can_be_given() {
+    let cfg = config_file("scenario", GOOD);
+    let (code, out, err) = run(&[
+        "--config",
+        cfg.to_str().unwrap(),
+        "--sim",
+        "paper-fig2b",
+        "--target=-1.2,0.8",
+        "-q",
+    ]);
+    assert_eq!(code, 0, "{out}\n{err}");
+    assert!(err.is_empty(), "quiet: {err}");
+    assert!(out.contains("target:         (-1.200, 0.800)"), "{out}");
+}
+
+#[test]
+fn the_time_limit_stops_the_robot_with_code_4() {
+    let cfg = config_file("limit", GOOD);
+    let (code, out, _) = run(&[
+        "--config",
+        cfg.to_str().unwrap(),
+        "--sim",
+        "post",
+        "--t-max",
+        "3",
+    ]);
+    assert_eq!(code, 4, "{out}");
+    assert!(out.contains("time limit reached"), "{out}");
+    assert!(out.contains("stopped and de-energised"), "{out}");
+}
+
+#[test]
+fn config_errors_name_file_line_key_and_value() {
+    let cfg = config_file("bad", "[turret]\nstep_rate = 800\nsettle_time = -0.5\n");
+    let (code, _, err) = run(&["--config", cfg.to_str().unwrap(), "--sim", "post"]);
+    assert_eq!(code, 2);
+    let expected = format!(
+        "vff-robot: {}:3:15: `turret.settle_time` = -0.5: expected a finite number >= 0",
+        cfg.display()
+    );
+    assert!(err.contains(&expected), "{err}");
+}
+
+#[test]
+fn usage_errors_exit_with_code_2() {
+    let cfg = config_file("usage", GOOD);
+    let c = cfg.to_str().unwrap();
+    for args in [
+        vec!["--sim", "post"],
+        vec!["--config", c, "--sim", "post", "--target", "1;2"],
+        vec!["--config", c, "--sim", "nowhere"],
+        vec!["--config", c, "--bogus"],
+        vec!["--config", "/nonexistent/robot.toml", "--sim", "post"],
+    ] {
+        let (code, _, err) = run(&args);
+        assert_eq!(code, 2, "{args:?}: {err}");
+        assert!(err.starts_with("vff-robot: "), "{err}");
+    }
+}
+
+#[test]
+fn hardware_and_recording_are_not_pretended() {
+    let cfg = config_file("hw", GOOD);
+    let c = cfg.to_str().unwrap();
+    let (code, _, err) = run(&["--config", c]);
+    assert_eq!(code, 3);
+    assert!(
+        err.contains("real hardware is not available in this build"),
+        "{err}"
+    );
+    let (code, _, err) = run(&["--config", c, "--sim", "post", "--record", "run.mcap"]);
+    assert_eq!(code, 3);
+    assert!(err.contains("MCAP is not available in this build"), "{err}");
+}

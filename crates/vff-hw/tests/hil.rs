@@ -1,0 +1,242 @@
+//! Hardware-in-the-loop: the whole robot stack (SRF-08 driver, ULN2003 turret, A4988 wheel
+//! drivers, turret, differential drive, robot loop, navigator) through the emulated bus and
+//! pins, compared with the pure simulator.
+
+mod support;
+
+use support::{Hil, TARGET, deviations, post_world, reference_run, test_config};
+use vff_core::Vec2;
+use vff_core::scenario::Scenario;
+use vff_hw::config::Config;
+use vff_hw::robot::{Status, StopReason};
+use vff_hw::sim::{Faults, MotorId, RigConfig};
+
+fn distance_to_target(p: vff_core::Pose2) -> f64 {
+    (Vec2::new(TARGET[0], TARGET[1]) - p.position()).norm()
+}
+
+#[test]
+fn robot_reaches_the_target_past_the_post_without_collision() {
+    let c = test_config();
+    let mut hil = Hil::new(&c, post_world(), Faults::default());
+    let status = hil.run(60.0);
+    assert_eq!(
+        status,
+        Status::Stopped(StopReason::Arrived),
+        "{:#?}",
+        hil.lines()
+    );
+    assert!(hil.rig.collision().is_none());
+    assert!(hil.rig.min_clearance() > 0.0, "{}", hil.rig.min_clearance());
+    let truth = hil.rig.true_pose();
+    assert!(distance_to_target(truth) <= c.navigator.controller.goal_tolerance + 1e-3);
+    // It went round the post: the path passes the post's side, not through it.
+    assert!(
+        hil.commands()
+            .iter()
+            .any(|(_, _, p)| (p.position() - Vec2::new(-0.5, 0.5)).norm() < 0.35)
+    );
+    assert!(!hil.energised(), "motors left energised");
+    assert!(
+        hil.lines()
+            .last()
+            .is_some_and(|l| l.contains("stop: arrived at the target"))
+    );
+}
+
+#[test]
+fn odometry_equals_the_truth_without_missed_steps() {
+    let mut hil = Hil::new(&test_config(), post_world(), Faults::default());
+    let _ = hil.run(60.0);
+    let worst = hil
+        .commands()
+        .iter()
+        .map(|(_, odo, truth)| (odo.position() - truth.position()).norm())
+        .fold(0.0, f64::max);
+    // The emulation integrates one wheel step at a time, the odometry both wheels' steps of
+    // a tick together: they differ by second-order terms only.
+    assert!(worst < 1e-3, "{worst}");
+    for m in [MotorId::Left, MotorId::Right] {
+        let s = hil.rig.motor(m);
+        assert_eq!(s.missed, 0);
+        assert_eq!(s.position, s.commanded);
+        assert!(s.steps > 1000);
+    }
+}
+
+#[test]
+fn trajectory_matches_the_pure_simulator_without_acceleration_ramps() {
+    // The pure simulator changes speed instantly; so does this drive. What is left is the
+    // hardware: wheel steps of 0.16 mm, turret steps of 0.088 deg, 1 ms ticks, and the
+    // emulated ranging's 36.1 ms against the driver's nominal 36.0 ms, which costs one extra
+    // poll (1 ms) per reading.
+    let mut c = test_config();
+    c.drive.config.max_step_accel = None;
+    let mut hil = Hil::new(&c, post_world(), Faults::default());
+    assert_eq!(hil.run(60.0), Status::Stopped(StopReason::Arrived));
+    let reference = reference_run(&c);
+    assert_eq!(reference.outcome.name(), "reached");
+    let (timed, path) = deviations(&hil, &reference);
+    let t_hil = hil.rig.time();
+    let t_ref = reference.outcome.time();
+    println!(
+        "no ramps: max deviation {timed:.4} m at equal times, {path:.4} m from the path; arrival {t_hil:.3} s vs {t_ref:.3} s"
+    );
+    assert!(timed < 0.02, "{timed}");
+    assert!(path < 0.02, "{path}");
+    assert!((t_hil - t_ref).abs() < 0.5, "{t_hil} vs {t_ref}");
+}
+
+#[test]
+fn trajectory_with_acceleration_ramps_stays_near_the_pure_simulator() {
+    // The configured drive ramps the wheel rates at 20000 steps/s^2 (3.1 m/s^2): a turn-rate
+    // step to 2 rad/s takes about 0.1 s to build up, so the robot turns later than the pure
+    // simulator's instant unicycle, sees the post from slightly different poses and takes a
+    // slightly different line round it.
+    let c = test_config();
+    let mut hil = Hil::new(&c, post_world(), Faults::default());
+    assert_eq!(hil.run(60.0), Status::Stopped(StopReason::Arrived));
+    let reference = reference_run(&c);
+    let (timed, path) = deviations(&hil, &reference);
+    let t_hil = hil.rig.time();
+    let t_ref = reference.outcome.time();
+    println!(
+        "ramps: max deviation {timed:.4} m at equal times, {path:.4} m from the path; arrival {t_hil:.3} s vs {t_ref:.3} s"
+    );
+    assert!(timed < 0.2, "{timed}");
+    assert!(path < 0.15, "{path}");
+    assert!((t_hil - t_ref).abs() < 2.0, "{t_hil} vs {t_ref}");
+}
+
+#[test]
+fn the_first_full_scan_matches_the_pure_simulator() {
+    let c = test_config();
+    let mut hil = Hil::new(&c, post_world(), Faults::default());
+    let _ = hil.run(7.5);
+    let reference = reference_run(&c);
+    let ours = hil.readings();
+    let turret_step = core::f64::consts::TAU / 4096.0;
+    for (k, ((t, angle, range), r)) in ours.iter().zip(&reference.readings).take(10).enumerate() {
+        assert!(
+            (angle - r.angle).abs() <= turret_step,
+            "{k}: {angle} vs {}",
+            r.angle
+        );
+        assert_eq!(*range, r.range, "{k}");
+        // About 1 ms later per reading (see above), never earlier than the ranging allows.
+        let lag = t - r.t;
+        assert!((0.0..0.002 * (k as f64 + 1.0)).contains(&lag), "{k}: {lag}");
+    }
+}
+
+#[test]
+fn no_control_deadline_is_missed_while_the_sensor_ranges() {
+    let mut hil = Hil::new(&test_config(), post_world(), Faults::default());
+    let _ = hil.run(60.0);
+    let cmds = hil.commands();
+    // A drive command on every control deadline, readings or not: no gap, no blocking.
+    for w in cmds.windows(2) {
+        let gap = w[1].0 - w[0].0;
+        assert!((gap - 0.05).abs() < 1e-6, "gap {gap} at {}", w[0].0);
+    }
+}
+
+#[test]
+fn wheels_step_while_the_sensor_ranges() {
+    let mut hil = Hil::new(&test_config(), post_world(), Faults::default());
+    let mut overlapping = 0;
+    while hil.rig.time() < 15.0 {
+        let busy = hil.rig.sensor().busy;
+        let before = hil.rig.motor(MotorId::Right).steps;
+        let _ = hil.robot.step().unwrap();
+        if busy && hil.rig.motor(MotorId::Right).steps > before {
+            overlapping += 1;
+        }
+    }
+    // 36 ms rangings, ~1.7 per second, from 7.2 s on: about 500 ticks of ranging while moving.
+    assert!(overlapping > 300, "{overlapping}");
+}
+
+#[test]
+fn commands_fall_on_absolute_deadlines() {
+    let mut hil = Hil::new(&test_config(), post_world(), Faults::default());
+    let _ = hil.run(10.0);
+    for (k, (t, _, _)) in hil.commands().iter().enumerate() {
+        assert!((t - 0.05 * k as f64).abs() < 1e-5, "{k}: {t}");
+    }
+    let ticks = hil.robot.stats().ticks;
+    assert!((9_990..=10_001).contains(&ticks), "{ticks}");
+}
+
+fn scenario_rig(name: &str, config: &mut Config) -> (RigConfig, Vec2) {
+    let s = Scenario::builtin(name).expect("built-in").expect("parses");
+    let setup = s.to_setup().expect("valid scenario");
+    config.robot.start = setup.robot.start;
+    let rc = RigConfig::for_config(
+        config,
+        setup.world,
+        setup.robot.start,
+        config.robot.radius,
+        setup.sonar,
+    );
+    (rc, setup.target)
+}
+
+/// The robot with the default VFF parameters on an 8 m grid.
+fn scenario_config() -> Config {
+    let mut c = Config::default();
+    c.navigator.grid = test_config().navigator.grid;
+    c
+}
+
+#[test]
+fn robot_reaches_the_target_of_paper_fig2b() {
+    let mut c = scenario_config();
+    let (rc, target) = scenario_rig("paper-fig2b", &mut c);
+    let mut hil = Hil::with_rig(&c, rc, target);
+    assert_eq!(
+        hil.run(60.0),
+        Status::Stopped(StopReason::Arrived),
+        "{:#?}",
+        hil.lines()
+    );
+    assert!(hil.rig.collision().is_none());
+    assert!(
+        hil.rig.min_clearance() > 0.05,
+        "{}",
+        hil.rig.min_clearance()
+    );
+    assert!(!hil.energised());
+}
+
+#[test]
+fn robot_reaches_the_target_in_every_quadrant_alike() {
+    let mut times = Vec::new();
+    for name in ["quadrant-ne", "quadrant-nw", "quadrant-sw", "quadrant-se"] {
+        let mut c = scenario_config();
+        let (rc, target) = scenario_rig(name, &mut c);
+        let mut hil = Hil::with_rig(&c, rc, target);
+        assert_eq!(
+            hil.run(120.0),
+            Status::Stopped(StopReason::Arrived),
+            "{name}"
+        );
+        assert!(hil.rig.collision().is_none(), "{name}");
+        assert!(
+            hil.rig.min_clearance() > 0.1,
+            "{name}: {}",
+            hil.rig.min_clearance()
+        );
+        assert!(
+            (target - hil.rig.true_pose().position()).norm() < 0.11,
+            "{name}"
+        );
+        assert!(!hil.energised(), "{name}");
+        times.push(hil.rig.time());
+    }
+    // The four runs are rotations of each other: a sign error anywhere in the turret, the
+    // wheels or the odometry would break the symmetry.
+    for t in &times {
+        assert!((t - times[0]).abs() < 0.01, "{times:?}");
+    }
+}
