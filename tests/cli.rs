@@ -6,7 +6,12 @@ use std::process::{Command, Output};
 
 use serde_json::Value;
 
-const TB3_DIR: &str = "/work/shared/data/maps/turtlebot3_world";
+/// The shared test data sits beside the repository (`../shared` from its root); a user's
+/// clone does not have it.
+const TB3_DIR: &str = concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/../shared/data/maps/turtlebot3_world"
+);
 
 fn vff(dir: &Path, args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_vff"))

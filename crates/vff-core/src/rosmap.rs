@@ -1247,7 +1247,12 @@ mod tests {
     use super::*;
     use alloc::vec;
 
-    const TB3_DIR: &str = "/work/shared/data/maps/turtlebot3_world";
+    /// The shared test data sits beside the repository (`../shared` from its root); a user's
+    /// clone does not have it.
+    const TB3_DIR: &str = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../../shared/data/maps/turtlebot3_world"
+    );
 
     /// The turtlebot3 map files, or `None` (with a message) if the folder is absent.
     fn turtlebot3() -> Option<(String, Vec<u8>)> {
