@@ -51,7 +51,7 @@ use crate::control::{ControllerParams, ObstacleSlowdown};
 use crate::error::{ParamError, positive};
 use crate::grid::{ConicalUpdate, Decay, GridConfig};
 use crate::math::{Pose2, Vec2};
-use crate::navigator::{Navigator, NavigatorConfig, SensorLayoutConfig};
+use crate::navigator::{NavigatorConfig, SensorLayoutConfig};
 use crate::readings::ReadingConfig;
 use crate::rosmap::OccupancyMap;
 use crate::schedule::ScheduleConfig;
@@ -1868,61 +1868,28 @@ impl Scenario {
         Ok(setup)
     }
 
-    /// The engine's validations of a whole setup (those `sim::run` makes before running).
+    /// The engine's validations of a whole setup ([`sim::check`], the same `sim::run`
+    /// makes before running), plus the start and the target inside the ROS map.
     fn check(&self, setup: &Setup, map: Option<&OccupancyMap>) -> Result<(), ScenarioError> {
-        let pe = |e: ParamError| self.param_error(&e);
-        setup.sim.validate().map_err(pe)?;
-        setup.sonar.validate().map_err(pe)?;
-        if let SensorKind::Ring { count } | SensorKind::Ideal { count } = setup.sensor
-            && !(1..=360).contains(&count)
-        {
-            return Err(pe(ParamError::new(
-                "sensor.count",
-                count as f64,
-                "an integer in 1..=360",
-            )));
-        }
-        if setup.sim.mode == SimMode::Continuous
-            && !matches!(setup.sensor, SensorKind::Ideal { .. })
-        {
-            return Err(
-                self.locate_sim_error(&SimError::ContinuousNeedsIdealSensor {
-                    sensor: setup.sensor.name(),
-                }),
-            );
-        }
-        let nav =
-            Navigator::new(setup.navigator.clone(), setup.robot.start, setup.target).map_err(pe)?;
-        let start = setup.robot.start.position();
-        for (what, p) in [("robot.start", start), ("target.position", setup.target)] {
-            if !nav.grid().contains(p) {
-                return Err(self.locate_sim_error(&SimError::OutsideGrid { what, position: p }));
+        let _ = crate::sim::check(setup).map_err(|e| self.locate_sim_error(&e))?;
+        let Some(m) = map else {
+            return Ok(());
+        };
+        for (what, p) in [
+            ("robot.start", setup.robot.start.position()),
+            ("target.position", setup.target),
+        ] {
+            let local = m.origin().to_local(p);
+            let w = m.width() as f64 * m.resolution();
+            let h = m.height() as f64 * m.resolution();
+            if !(local.x >= 0.0 && local.y >= 0.0 && local.x <= w && local.y <= h) {
+                return Err(self.error_at(
+                    what,
+                    None,
+                    ScenarioErrorKind::Invalid,
+                    format!("outside the map ({w} m x {h} m from its origin)"),
+                ));
             }
-            if let Some(m) = map {
-                let local = m.origin().to_local(p);
-                let w = m.width() as f64 * m.resolution();
-                let h = m.height() as f64 * m.resolution();
-                if !(local.x >= 0.0 && local.y >= 0.0 && local.x <= w && local.y <= h) {
-                    return Err(self.error_at(
-                        what,
-                        None,
-                        ScenarioErrorKind::Invalid,
-                        format!("outside the map ({w} m x {h} m from its origin)"),
-                    ));
-                }
-            }
-        }
-        let clearance = setup.world.clearance(start, setup.robot.radius, 0.0);
-        if clearance <= 0.0 {
-            return Err(self.locate_sim_error(&SimError::StartInsideObstacle {
-                position: start,
-                clearance,
-            }));
-        }
-        if setup.world.contains_point(setup.target, 0.0) {
-            return Err(self.locate_sim_error(&SimError::TargetInsideObstacle {
-                position: setup.target,
-            }));
         }
         Ok(())
     }

@@ -452,8 +452,13 @@ fn ideal_forces(
     Forces::from_parts(rep, attractive(vff, origin, target))
 }
 
-/// Check a setup before running it.
-fn validate(setup: &Setup) -> Result<NavigatorConfig, SimError> {
+/// Check `setup` the way [`run`] does before running it, and build its navigator.
+///
+/// In order: the `sim.*` and `sensor.*` parameters, `robot.radius`, the sensor count,
+/// continuous mode needing the ideal sensor, the navigator's parameters, the start and the
+/// target inside the grid, the start disc clear of obstacles and the target outside them.
+/// The navigator's layout and maximum range are taken from [`Setup::sensor`] and the sonar.
+pub fn check(setup: &Setup) -> Result<Navigator, SimError> {
     setup.sim.validate()?;
     setup.sonar.validate()?;
     let _ = positive("robot.radius", setup.robot.radius)?;
@@ -470,13 +475,17 @@ fn validate(setup: &Setup) -> Result<NavigatorConfig, SimError> {
             sensor: setup.sensor.name(),
         });
     }
-    let start = setup.robot.start;
-    let clearance = setup
-        .world
-        .clearance(start.position(), setup.robot.radius, 0.0);
+    let navigator = Navigator::new(nav, setup.robot.start, setup.target)?;
+    let start = setup.robot.start.position();
+    for (what, p) in [("robot.start", start), ("target.position", setup.target)] {
+        if !navigator.grid().contains(p) {
+            return Err(SimError::OutsideGrid { what, position: p });
+        }
+    }
+    let clearance = setup.world.clearance(start, setup.robot.radius, 0.0);
     if clearance <= 0.0 {
         return Err(SimError::StartInsideObstacle {
-            position: start.position(),
+            position: start,
             clearance,
         });
     }
@@ -485,7 +494,7 @@ fn validate(setup: &Setup) -> Result<NavigatorConfig, SimError> {
             position: setup.target,
         });
     }
-    Ok(nav)
+    Ok(navigator)
 }
 
 /// Run `setup` to its outcome, with `observer` hooked in.
@@ -513,16 +522,7 @@ fn validate(setup: &Setup) -> Result<NavigatorConfig, SimError> {
 /// assert_eq!(result.outcome.name(), "reached");
 /// ```
 pub fn run(setup: &Setup, observer: &mut dyn Observer) -> Result<RunResult, SimError> {
-    let nav_config = validate(setup)?;
-    let nav = Navigator::new(nav_config, setup.robot.start, setup.target)?;
-    for (what, p) in [
-        ("robot.start", setup.robot.start.position()),
-        ("target.position", setup.target),
-    ] {
-        if !nav.grid().contains(p) {
-            return Err(SimError::OutsideGrid { what, position: p });
-        }
-    }
+    let nav = check(setup)?;
     let options = OdeOptions::<3>::with_tolerances(setup.sim.rtol, setup.sim.atol);
     options.validate()?;
     let rk = Rk23::new(options)?;
