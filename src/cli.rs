@@ -1,27 +1,32 @@
-//! The `vff` command line: argument definitions and the commands `run`, `list`, `check` and
-//! `show`.
+//! The `vff` command line: argument definitions and the commands `run`, `list`, `check`,
+//! `show` and `inspect`.
 //!
 //! Results go to stdout; errors, notes and progress to stderr. See [`crate::error::Exit`]
 //! for the exit codes.
 
 use std::collections::{HashMap, HashSet};
-use std::fs;
-use std::io::{self, Write};
+use std::fs::{self, File};
+use std::io::{self, BufWriter, Write};
 use std::path::{Path, PathBuf};
 
 use clap::builder::PossibleValuesParser;
 use clap::{Args, Parser, Subcommand};
+use vff_core::metrics::{Outcome, Sample};
+use vff_core::navigator::Navigator;
+use vff_core::record::{RecordError, RecordOptions, Recorder, summarize};
 use vff_core::scenario::{Scenario, builtin, builtin_names};
-use vff_core::sim::{SimError, run as simulate};
+use vff_core::sim::{Observer, ReadingRecord, SimError, run as simulate};
 
 use crate::error::{CliError, EXIT_CODES_HELP, Exit};
 use crate::load::{Loaded, file_safe_name, load_builtin, load_file, parse_override};
-use crate::output::{OutputFiles, readings_csv, run_json, run_table, trajectory_csv};
+use crate::output::{OutputFiles, inspect_text, readings_csv, run_json, run_table, trajectory_csv};
 use crate::plot::render_svg;
 use crate::progress::Progress;
 
 /// The built-in scenario `vff run` runs when given none.
 pub const DEFAULT_SCENARIO: &str = "paper-fig2b";
+/// The run log `vff run` without scenarios writes into `--out` (unless `--no-record`).
+pub const DEFAULT_LOG: &str = "run.mcap";
 
 /// Virtual Force Field obstacle avoidance: simulate a robot, a room and a target.
 #[derive(Debug, Parser)]
@@ -59,7 +64,22 @@ pub enum Command {
     /// Print a built-in scenario's TOML (to copy and edit).
     #[command(after_help = EXIT_CODES_HELP)]
     Show(ShowArgs),
+    /// Summarise a run log (.mcap): topics, message counts, duration, the scenario.
+    #[command(after_help = INSPECT_AFTER_HELP)]
+    Inspect(InspectArgs),
 }
+
+const INSPECT_AFTER_HELP: &str = "\
+Prints whether the log is complete (a run killed part way leaves a file without its summary
+section; every completed chunk of it is still read), the message total, the duration, each
+topic with its schema and message count, and the first lines of the scenario the run came
+from. --scenario prints the whole scenario instead, so a run can be repeated from its log:
+  vff inspect out/run.mcap --scenario > again.toml && vff run again.toml
+
+Exit codes:
+  0  the log was read
+  2  not an MCAP file, or (--scenario) a log without a scenario
+  3  the file could not be read";
 
 const RUN_AFTER_HELP: &str = "\
 Output files, in --out DIR (created if missing) for each scenario NAME:
@@ -70,6 +90,11 @@ Output files, in --out DIR (created if missing) for each scenario NAME:
   NAME.svg           picture: certainty grid, obstacles, path coloured by speed, start,
                      target and tolerance
 NAME is the scenario's `name` key, else the file name without extension.
+
+Run logs (MCAP, for Foxglove; see `vff inspect`): --record FILE records a single run to FILE;
+--record-all records every run of a batch to DIR/NAME.mcap. `vff run` without scenarios
+records to DIR/run.mcap unless --no-record. The log holds the scenario with the --set
+overrides applied. A log that cannot be created fails before the run (exit 3).
 
 --json prints one JSON object per run and line: scenario, source, outcome, outcome_time,
 outcome_position ([x, y] for collided/stuck, else null), metrics (by name, NaN as null),
@@ -114,6 +139,27 @@ pub struct RunArgs {
     /// code and the files tell the result).
     #[arg(long, short, conflicts_with = "json")]
     pub quiet: bool,
+    /// Record the run to this MCAP log (one scenario only; for a batch use --record-all).
+    #[arg(long, value_name = "FILE", conflicts_with_all = ["record_all", "no_record"])]
+    pub record: Option<PathBuf>,
+    /// Record every run to `--out`/NAME.mcap.
+    #[arg(long, conflicts_with = "no_record")]
+    pub record_all: bool,
+    /// Do not write the default log (`vff run` without scenarios records to
+    /// `--out`/run.mcap).
+    #[arg(long)]
+    pub no_record: bool,
+}
+
+/// Arguments of `vff inspect`.
+#[derive(Debug, Args)]
+pub struct InspectArgs {
+    /// The run log (.mcap).
+    #[arg(value_name = "FILE")]
+    pub file: PathBuf,
+    /// Print the whole scenario TOML the run came from (and nothing else).
+    #[arg(long)]
+    pub scenario: bool,
 }
 
 /// Arguments of `vff check`.
@@ -142,7 +188,39 @@ pub fn execute(cli: Cli) -> Exit {
         Command::List => cmd_list(),
         Command::Check(args) => cmd_check(&args),
         Command::Show(args) => cmd_show(&args),
+        Command::Inspect(args) => cmd_inspect(&args),
     }
+}
+
+fn cmd_inspect(args: &InspectArgs) -> Exit {
+    let path = &args.file;
+    let bytes = match fs::read(path) {
+        Ok(b) => b,
+        Err(e) => return report(&CliError::io(path, "read", e)),
+    };
+    let summary = match summarize(&bytes) {
+        Ok(s) => s,
+        Err(e) => {
+            return report(&CliError::Usage(format!("{}: {e}", path.display())));
+        }
+    };
+    if args.scenario {
+        return match summary.scenario() {
+            Some(text) => {
+                out(text);
+                if !text.ends_with('\n') {
+                    out("\n");
+                }
+                Exit::Success
+            }
+            None => report(&CliError::Usage(format!(
+                "{}: the log holds no scenario (metadata `vff` / `scenario`)",
+                path.display()
+            ))),
+        };
+    }
+    out(&inspect_text(&path.display().to_string(), &summary));
+    Exit::Success
 }
 
 fn report(e: &CliError) -> Exit {
@@ -210,12 +288,37 @@ enum Input<'a> {
     Builtin(&'a str),
 }
 
+/// Where each run of `vff run` is recorded.
+enum LogPlan {
+    /// Nowhere.
+    None,
+    /// The single run into this file.
+    File(PathBuf),
+    /// Every run into `--out`/NAME.mcap.
+    All,
+}
+
 fn cmd_run(args: &RunArgs) -> Exit {
     let mut inputs: Vec<Input<'_>> = args.files.iter().map(|p| Input::File(p)).collect();
     inputs.extend(args.builtin.iter().map(|n| Input::Builtin(n)));
-    if inputs.is_empty() {
+    let main_job = inputs.is_empty();
+    if main_job {
         inputs.push(Input::Builtin(DEFAULT_SCENARIO));
     }
+    let plan = match (&args.record, args.record_all) {
+        (Some(_), _) if inputs.len() > 1 => {
+            return report(&CliError::Usage(format!(
+                "--record FILE records one run, but {} scenarios were given; use --record-all \
+                 to record each run to {}/NAME.mcap",
+                inputs.len(),
+                args.out.display()
+            )));
+        }
+        (Some(p), _) => LogPlan::File(p.clone()),
+        (None, true) => LogPlan::All,
+        (None, false) if main_job && !args.no_record => LogPlan::File(args.out.join(DEFAULT_LOG)),
+        (None, false) => LogPlan::None,
+    };
     let mut progress = Progress::new(inputs.len(), Progress::stderr_enabled(args.quiet));
     let mut used_names: HashMap<String, usize> = HashMap::new();
     let mut worst = Exit::Success;
@@ -243,16 +346,24 @@ fn cmd_run(args: &RunArgs) -> Exit {
         };
         let stem = unique_name(&mut used_names, &file_safe_name(&loaded.name));
         progress.start_run(i, &loaded.name, loaded.setup.sim.t_max);
-        let result = run_one(&loaded, &stem, args, &mut progress);
+        let log = match &plan {
+            LogPlan::None => None,
+            LogPlan::File(p) => Some(p.clone()),
+            LogPlan::All => Some(args.out.join(format!("{stem}.mcap"))),
+        };
+        let result = run_one(&loaded, &stem, args, log.as_deref(), &mut progress);
         progress.clear();
         match result {
-            Ok(report) => {
-                if !args.json && !report.text.is_empty() && !tally.is_empty() {
+            Ok(run) => {
+                if !args.json && !run.text.is_empty() && !tally.is_empty() {
                     out("\n");
                 }
-                out(&report.text);
-                tally.push(report.outcome);
-                worst = worst.max(report.exit);
+                out(&run.text);
+                tally.push(run.outcome);
+                worst = worst.max(run.exit);
+                if let Some(e) = &run.log_error {
+                    worst = worst.max(report(e));
+                }
             }
             Err(e) => worst = worst.max(report(&e)),
         }
@@ -303,29 +414,130 @@ fn batch_summary(total: usize, outcomes: &[&str]) -> String {
     s
 }
 
-/// What one run gives: its exit status, its outcome's name and the text to print.
+/// What one run gives: its exit status, its outcome's name, the text to print, and an error
+/// met while finishing its log (the run and its other files are fine).
 struct RunReport {
     exit: Exit,
     outcome: &'static str,
     text: String,
+    log_error: Option<CliError>,
 }
 
-/// Run one loaded scenario, write its files and make its report (table or JSON line).
+/// The progress line and, when recording, the recorder, as one observer of a run.
+struct RunObserver<'a> {
+    progress: &'a mut Progress,
+    recorder: Option<&'a mut Recorder<BufWriter<File>>>,
+}
+
+impl Observer for RunObserver<'_> {
+    fn on_sample(&mut self, sample: &Sample, navigator: &Navigator) {
+        self.progress.on_sample(sample, navigator);
+        if let Some(r) = self.recorder.as_deref_mut() {
+            r.on_sample(sample, navigator);
+        }
+    }
+
+    fn on_reading(&mut self, reading: &ReadingRecord, navigator: &Navigator) {
+        self.progress.on_reading(reading, navigator);
+        if let Some(r) = self.recorder.as_deref_mut() {
+            r.on_reading(reading, navigator);
+        }
+    }
+
+    fn on_outcome(&mut self, outcome: &Outcome) {
+        self.progress.on_outcome(outcome);
+        if let Some(r) = self.recorder.as_deref_mut() {
+            r.on_outcome(outcome);
+        }
+    }
+
+    fn keep_going(&mut self, t: f64) -> bool {
+        self.progress.keep_going(t)
+    }
+}
+
+/// The scenario text a log keeps: the scenario with its overrides applied, and a map it
+/// names pointed at the map file actually loaded (absolute), so the text runs from anywhere.
+fn scenario_text(loaded: &Loaded) -> Result<String, CliError> {
+    let mut scenario = loaded.scenario.clone();
+    if scenario.world.map.is_some() {
+        // `inputs` ends with the map's YAML and image (see `load`).
+        let n = loaded.inputs.len();
+        if let Some(yaml) = n.checked_sub(2).and_then(|i| loaded.inputs.get(i)) {
+            let abs = fs::canonicalize(yaml).unwrap_or_else(|_| yaml.clone());
+            scenario.world.map = Some(abs.display().to_string());
+        }
+    }
+    Ok(scenario.to_toml_string()?)
+}
+
+/// Create the log at `path` for `loaded`: fails before the run, naming the path.
+fn start_log(
+    loaded: &Loaded,
+    path: &Path,
+    protected: &HashSet<PathBuf>,
+) -> Result<Recorder<BufWriter<File>>, CliError> {
+    if let Ok(canon) = fs::canonicalize(path)
+        && protected.contains(&canon)
+    {
+        return Err(CliError::WouldOverwriteInput {
+            path: path.to_path_buf(),
+        });
+    }
+    let options = RecordOptions {
+        scenario_toml: Some(scenario_text(loaded)?),
+        ..RecordOptions::default()
+    };
+    Recorder::create(path, &loaded.setup, options).map_err(|e| log_error(path, e))
+}
+
+/// A recorder's error as the command's: I/O errors exit 3 naming the log.
+fn log_error(path: &Path, e: RecordError) -> CliError {
+    match e {
+        RecordError::Create { source, .. } => CliError::io(path, "create the run log", source),
+        RecordError::Write(w) => {
+            CliError::io(path, "write the run log", io::Error::other(w.to_string()))
+        }
+        RecordError::Param(p) => CliError::Usage(format!("{}: {p}", path.display())),
+        RecordError::NotMcap => CliError::Usage(format!("{}: {e}", path.display())),
+    }
+}
+
+/// Run one loaded scenario (recording it to `log` if given), write its files and make its
+/// report (table or JSON line).
 fn run_one(
     loaded: &Loaded,
     stem: &str,
     args: &RunArgs,
+    log: Option<&Path>,
     progress: &mut Progress,
 ) -> Result<RunReport, CliError> {
-    let result = simulate(&loaded.setup, progress).map_err(|e| match e {
+    let protected = protected_paths(&loaded.inputs);
+    let mut recorder = match log {
+        Some(path) => Some(start_log(loaded, path, &protected)?),
+        None => None,
+    };
+    let mut observer = RunObserver {
+        progress,
+        recorder: recorder.as_mut(),
+    };
+    let result = simulate(&loaded.setup, &mut observer).map_err(|e| match e {
         SimError::Ode(_) | SimError::Cancelled { .. } => CliError::Sim {
             scenario: loaded.name.clone(),
             error: Box::new(e),
         },
         other => CliError::from(loaded.scenario.locate_sim_error(&other)),
-    })?;
+    });
+    let log_error = match (recorder, log) {
+        (Some(r), Some(path)) => r
+            .finish()
+            .and_then(|mut w| w.flush().map_err(|e| RecordError::Write(e.into())))
+            .err()
+            .map(|e| log_error(path, e)),
+        _ => None,
+    };
+    let result = result?;
     progress.clear();
-    let protected = protected_paths(&loaded.inputs);
     let traj = args.out.join(format!("{stem}.csv"));
     let reads = args.out.join(format!("{stem}-readings.csv"));
     let svg_path = args.out.join(format!("{stem}.svg"));
@@ -354,6 +566,7 @@ fn run_one(
         trajectory: traj.display().to_string(),
         readings: reads.display().to_string(),
         svg: svg_path.display().to_string(),
+        log: log.map(|p| p.display().to_string()),
     };
     let source = loaded.source.label();
     let text = if args.json {
@@ -374,6 +587,7 @@ fn run_one(
         exit,
         outcome: result.outcome.name(),
         text,
+        log_error,
     })
 }
 
@@ -415,6 +629,13 @@ mod tests {
         assert!(a.files.is_empty() && a.builtin.is_empty() && a.set.is_empty());
         assert_eq!(a.out, PathBuf::from("out"));
         assert!(!a.json && !a.quiet);
+        assert!(a.record.is_none() && !a.record_all && !a.no_record);
+    }
+
+    #[test]
+    fn record_and_record_all_conflict() {
+        assert!(Cli::try_parse_from(["vff", "run", "--record", "a.mcap", "--record-all"]).is_err());
+        assert!(Cli::try_parse_from(["vff", "run", "--record-all", "--no-record"]).is_err());
     }
 
     #[test]

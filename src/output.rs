@@ -13,11 +13,15 @@
 //!
 //! # JSON
 //! `--json` prints one object per run on one line (JSON Lines): see [`run_json`].
+//!
+//! # Run logs
+//! `vff inspect` prints a log's summary: see [`inspect_text`].
 
 use core::fmt::Write as _;
 
 use serde_json::{Value, json};
 use vff_core::metrics::{Metrics, Outcome, Sample};
+use vff_core::record::{LogSummary, METADATA_NAME};
 use vff_core::sim::{ReadingRecord, RunResult};
 
 /// The header of the trajectory CSV.
@@ -147,6 +151,8 @@ pub struct OutputFiles {
     pub readings: String,
     /// The SVG picture.
     pub svg: String,
+    /// The MCAP run log, when the run was recorded.
+    pub log: Option<String>,
 }
 
 /// One run's summary as one line of JSON, members in this order:
@@ -157,13 +163,14 @@ pub struct OutputFiles {
 ///  "metrics": {"time_to_goal": 12.45, ..., "mean_speed": 0.25},
 ///  "stats": {"nfev": 1168, "naccept": 292, "nreject": 0},
 ///  "samples": 290, "readings": 3480,
-///  "files": {"trajectory": "out/paper-fig2b.csv", "readings": "...", "svg": "..."}}
+///  "files": {"trajectory": "out/paper-fig2b.csv", "readings": "...", "svg": "...",
+///            "log": "out/run.mcap"}}
 /// ```
 ///
 /// `outcome_time` is when the outcome was decided (the arrival time for `reached`), s;
 /// `outcome_position` is `[x, y]` (m) for `collided` and `stuck`, else `null`; the metrics
 /// are those of [`Metrics::fields`] with NaN (e.g. `time_to_goal` of a run that did not
-/// arrive) as `null`.
+/// arrive) as `null`; `files.log` is the MCAP run log, `null` when the run was not recorded.
 pub fn run_json(name: &str, source: &str, result: &RunResult, files: &OutputFiles) -> String {
     let position = outcome_position(&result.outcome)
         .map_or(Value::Null, |(x, y)| json!([number(x), number(y)]));
@@ -176,6 +183,7 @@ pub fn run_json(name: &str, source: &str, result: &RunResult, files: &OutputFile
         .value("trajectory", files.trajectory.as_str().into())
         .value("readings", files.readings.as_str().into())
         .value("svg", files.svg.as_str().into())
+        .value("log", files.log.as_deref().map_or(Value::Null, Value::from))
         .finish();
     OrderedObject::default()
         .value("scenario", name.into())
@@ -229,11 +237,113 @@ pub fn run_table(name: &str, source: &str, result: &RunResult, files: &OutputFil
         "  {:<width$}  nfev {}, naccept {}, nreject {}",
         "integrator", st.nfev, st.naccept, st.nreject
     );
-    let _ = writeln!(
+    let _ = write!(
         s,
         "  {:<width$}  {}, {}, {}",
         "files", files.trajectory, files.readings, files.svg
     );
+    if let Some(log) = &files.log {
+        let _ = write!(s, ", {log}");
+    }
+    s.push('\n');
+    s
+}
+
+/// Lines of the scenario `vff inspect` shows without `--scenario`.
+pub const INSPECT_SCENARIO_LINES: usize = 12;
+
+/// The report of `vff inspect` on the log at `path`:
+///
+/// ```text
+/// out/run.mcap: complete log, 650 messages over 10.600 s (t = 0.000 to 10.600 s)
+///   topic        schema                    messages
+///   /events      foxglove.Log                     2
+///   ...
+/// run: vff-core 0.1.0, sensor ideal, sim sampled
+/// scenario (first 12 of 95 lines; `vff inspect out/run.mcap --scenario` prints it all):
+///   name = "paper-fig2b"
+///   ...
+/// ```
+///
+/// An incomplete log (no summary section: the run was killed or the file cut) says so;
+/// its counts cover the chunks that were completed.
+pub fn inspect_text(path: &str, log: &LogSummary) -> String {
+    let mut s = String::new();
+    let state = if log.complete {
+        "complete log"
+    } else {
+        "INCOMPLETE log (no summary section: cut short; read up to its last complete chunk)"
+    };
+    let _ = write!(
+        s,
+        "{path}: {state}, {} messages over {:.3} s",
+        log.message_count,
+        log.duration()
+    );
+    if let (Some(a), Some(b)) = (log.start_ns, log.end_ns) {
+        let _ = write!(
+            s,
+            " (t = {:.3} to {:.3} s)",
+            a as f64 * 1e-9,
+            b as f64 * 1e-9
+        );
+    }
+    s.push('\n');
+    let tw = log
+        .topics
+        .iter()
+        .map(|t| t.topic.len())
+        .chain([5])
+        .max()
+        .unwrap_or(5);
+    let sw = log
+        .topics
+        .iter()
+        .map(|t| t.schema_name.len())
+        .chain([6])
+        .max()
+        .unwrap_or(6);
+    let _ = writeln!(
+        s,
+        "  {:<tw$}  {:<sw$}  {:>8}",
+        "topic", "schema", "messages"
+    );
+    for t in &log.topics {
+        let _ = writeln!(
+            s,
+            "  {:<tw$}  {:<sw$}  {:>8}",
+            t.topic, t.schema_name, t.message_count
+        );
+    }
+    if let Some(meta) = log.metadata(METADATA_NAME) {
+        let get = |k: &str| meta.get(k).map_or("?", String::as_str);
+        let _ = writeln!(
+            s,
+            "run: vff-core {}, sensor {}, sim {}",
+            get("vff_core_version"),
+            get("sensor.kind"),
+            get("sim.mode")
+        );
+    }
+    match log.scenario() {
+        Some(text) => {
+            let lines: Vec<&str> = text.lines().collect();
+            let shown = lines.len().min(INSPECT_SCENARIO_LINES);
+            if shown < lines.len() {
+                let _ = writeln!(
+                    s,
+                    "scenario (first {shown} of {} lines; `vff inspect {path} --scenario` prints it all):",
+                    lines.len()
+                );
+            } else {
+                let _ = writeln!(s, "scenario:");
+            }
+            for l in lines.iter().take(shown) {
+                let _ = writeln!(s, "  {l}");
+            }
+        }
+        None => s.push_str("scenario: not recorded in this log\n"),
+    }
     s
 }
 

@@ -129,6 +129,246 @@ fn run_without_arguments_runs_paper_fig2b_into_out() {
     let text = stdout(&o);
     assert!(text.starts_with("paper-fig2b: reached at t = "), "{text}");
     assert!(text.contains("zigzag_index") && text.contains("nfev"));
+    // The main job records its run too.
+    assert!(
+        dir.path().join("out/run.mcap").is_file(),
+        "missing out/run.mcap"
+    );
+    assert!(text.contains("out/run.mcap"), "{text}");
+}
+
+#[test]
+fn no_record_skips_the_default_log() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = vff(dir.path(), &["run", "--no-record", "--quiet"]);
+    assert_eq!(code(&o), 0, "{}", stderr(&o));
+    assert!(dir.path().join("out/paper-fig2b.csv").is_file());
+    assert!(!dir.path().join("out/run.mcap").exists());
+}
+
+/// `vff run ARGS... --json`: the one run's JSON object.
+fn run_json_of(dir: &Path, args: &[&str]) -> Value {
+    let mut all = vec!["run"];
+    all.extend_from_slice(args);
+    all.push("--json");
+    let o = vff(dir, &all);
+    assert!(code(&o) <= 1, "{}", stderr(&o));
+    let mut runs = json_lines(&o);
+    assert_eq!(runs.len(), 1);
+    runs.remove(0)
+}
+
+#[test]
+fn record_writes_a_log_that_inspect_summarises_with_every_topic() {
+    let dir = tempfile::tempdir().unwrap();
+    let r = run_json_of(
+        dir.path(),
+        &["--builtin", "paper-fig2b", "--record", "fig.mcap"],
+    );
+    assert_eq!(r["files"]["log"], "fig.mcap");
+    let o = vff(dir.path(), &["inspect", "fig.mcap"]);
+    assert_eq!(code(&o), 0, "{}", stderr(&o));
+    let text = stdout(&o);
+    assert!(text.starts_with("fig.mcap: complete log, "), "{text}");
+    for (topic, schema) in [
+        ("/tf", "foxglove.FrameTransform"),
+        ("/robot/pose", "foxglove.PoseInFrame"),
+        ("/robot/path", "foxglove.PosesInFrame"),
+        ("/grid", "foxglove.Grid"),
+        ("/sonar", "foxglove.LaserScan"),
+        ("/forces", "foxglove.SceneUpdate"),
+        ("/world", "foxglove.SceneUpdate"),
+        ("/events", "foxglove.Log"),
+    ] {
+        let line = text
+            .lines()
+            .find(|l| l.split_whitespace().next() == Some(topic))
+            .unwrap_or_else(|| panic!("no {topic} in:\n{text}"));
+        let cols: Vec<&str> = line.split_whitespace().collect();
+        assert_eq!(cols[1], schema, "{line}");
+        assert!(cols[2].parse::<u64>().unwrap() > 0, "{line}");
+    }
+    // One pose per trajectory sample, and the duration is the run's.
+    let pose = text.lines().find(|l| l.contains("/robot/pose")).unwrap();
+    let samples = r["samples"].as_u64().unwrap();
+    assert!(
+        pose.ends_with(&format!(" {samples}")),
+        "{pose} vs {samples}"
+    );
+    assert!(text.contains("name = \"paper-fig2b\""), "{text}");
+}
+
+#[test]
+fn inspect_of_a_truncated_log_works_and_says_incomplete() {
+    let dir = tempfile::tempdir().unwrap();
+    let _ = run_json_of(
+        dir.path(),
+        &["--builtin", "paper-fig2b", "--record", "fig.mcap"],
+    );
+    let bytes = fs::read(dir.path().join("fig.mcap")).unwrap();
+    // Cut inside the data: the summary section and the last chunks are gone.
+    let _ = write_bytes(dir.path(), "cut.mcap", &bytes[..bytes.len() * 2 / 3]);
+    let o = vff(dir.path(), &["inspect", "cut.mcap"]);
+    assert_eq!(code(&o), 0, "{}", stderr(&o));
+    let text = stdout(&o);
+    assert!(text.contains("INCOMPLETE"), "{text}");
+    assert!(
+        text.contains("/events"),
+        "the first chunks are read: {text}"
+    );
+    // Even a cut scenario is still there (the metadata record is written first).
+    let s = vff(dir.path(), &["inspect", "cut.mcap", "--scenario"]);
+    assert_eq!(code(&s), 0, "{}", stderr(&s));
+    assert!(stdout(&s).contains("[target]"));
+}
+
+fn write_bytes(dir: &Path, name: &str, bytes: &[u8]) -> PathBuf {
+    let p = dir.join(name);
+    fs::write(&p, bytes).unwrap();
+    p
+}
+
+#[test]
+fn record_path_in_a_missing_directory_exits_3_before_running() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = vff(
+        dir.path(),
+        &[
+            "run",
+            "--builtin",
+            "paper-fig1",
+            "--record",
+            "no-such-dir/run.mcap",
+        ],
+    );
+    assert_eq!(code(&o), 3, "{}", stderr(&o));
+    let err = stderr(&o);
+    assert!(err.contains("no-such-dir/run.mcap"), "{err}");
+    assert!(!dir.path().join("out/paper-fig1.csv").exists(), "it ran");
+}
+
+#[test]
+fn record_with_a_batch_is_bad_usage_pointing_at_record_all() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = vff(
+        dir.path(),
+        &[
+            "run",
+            "--builtin",
+            "paper-fig1",
+            "--builtin",
+            "paper-fig2b",
+            "--record",
+            "a.mcap",
+        ],
+    );
+    assert_eq!(code(&o), 2);
+    assert!(stderr(&o).contains("--record-all"), "{}", stderr(&o));
+    assert!(!dir.path().join("a.mcap").exists());
+}
+
+#[test]
+fn record_all_writes_one_log_per_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = vff(
+        dir.path(),
+        &[
+            "run",
+            "--builtin",
+            "paper-fig1",
+            "--builtin",
+            "paper-fig2b",
+            "--record-all",
+            "--quiet",
+        ],
+    );
+    assert_eq!(code(&o), 0, "{}", stderr(&o));
+    for name in ["paper-fig1", "paper-fig2b"] {
+        let i = vff(dir.path(), &["inspect", &format!("out/{name}.mcap")]);
+        assert_eq!(code(&i), 0, "{}", stderr(&i));
+        assert!(stdout(&i).contains(&format!("name = \"{name}\"")));
+    }
+}
+
+#[test]
+fn inspect_scenario_reruns_to_the_identical_outcome_and_metrics() {
+    let dir = tempfile::tempdir().unwrap();
+    let first = run_json_of(
+        dir.path(),
+        &[
+            "--builtin",
+            "paper-fig2b",
+            "--set",
+            "controller.k2=4",
+            "--record",
+            "fig.mcap",
+        ],
+    );
+    let o = vff(dir.path(), &["inspect", "fig.mcap", "--scenario"]);
+    assert_eq!(code(&o), 0, "{}", stderr(&o));
+    let _ = write(dir.path(), "again.toml", &stdout(&o));
+    let again = run_json_of(dir.path(), &["again.toml", "--out", "again"]);
+    for key in [
+        "scenario",
+        "outcome",
+        "outcome_time",
+        "metrics",
+        "samples",
+        "readings",
+    ] {
+        assert_eq!(first[key], again[key], "{key}");
+    }
+    // The override is part of the recorded scenario: without it the run differs.
+    let plain = run_json_of(dir.path(), &["--builtin", "paper-fig2b", "--out", "plain"]);
+    assert_ne!(plain["metrics"], first["metrics"]);
+}
+
+#[test]
+fn recording_does_not_change_the_printed_metrics() {
+    let dir = tempfile::tempdir().unwrap();
+    let plain = vff(
+        dir.path(),
+        &["run", "--builtin", "paper-fig2b", "--out", "a"],
+    );
+    let recorded = vff(
+        dir.path(),
+        &[
+            "run",
+            "--builtin",
+            "paper-fig2b",
+            "--out",
+            "b",
+            "--record",
+            "b.mcap",
+        ],
+    );
+    assert_eq!(code(&plain), 0);
+    assert_eq!(code(&recorded), 0, "{}", stderr(&recorded));
+    // Everything but the files line is the same.
+    let body = |o: &Output| {
+        stdout(o)
+            .lines()
+            .filter(|l| !l.trim_start().starts_with("files"))
+            .map(str::to_owned)
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(body(&plain), body(&recorded));
+    assert_eq!(
+        fs::read(dir.path().join("a/paper-fig2b.csv")).unwrap(),
+        fs::read(dir.path().join("b/paper-fig2b.csv")).unwrap()
+    );
+}
+
+#[test]
+fn inspect_of_a_non_mcap_file_exits_2_and_of_a_missing_one_3() {
+    let dir = tempfile::tempdir().unwrap();
+    let _ = write(dir.path(), "notes.txt", "not a log\n");
+    let o = vff(dir.path(), &["inspect", "notes.txt"]);
+    assert_eq!(code(&o), 2);
+    assert!(stderr(&o).contains("notes.txt") && stderr(&o).contains("MCAP"));
+    let m = vff(dir.path(), &["inspect", "gone.mcap"]);
+    assert_eq!(code(&m), 3);
+    assert!(stderr(&m).contains("gone.mcap"));
 }
 
 #[test]

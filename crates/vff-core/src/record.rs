@@ -27,12 +27,12 @@
 //!
 //! | topic | schema | content, rate |
 //! |---|---|---|
-//! | `/tf` | `foxglove.FrameTransform` | `world -> robot` at every sample; `robot -> sonar` (rotation = the turret angle) at every reading of the rotating sonar, identity once at the start for the ring and ideal sensors |
-//! | `/robot/pose` | `foxglove.PoseInFrame` | the pose in `world`, every sample (every control update) |
+//! | `/tf` | `foxglove.FrameTransform` | `world -> robot` every [`RecordOptions::tf_period`] (default 0.1 s) and at the last sample; `robot -> sonar` (rotation = the turret angle) at every reading of the rotating sonar, identity once at the start for the ring and ideal sensors |
+//! | `/robot/pose` | `foxglove.PoseInFrame` | the pose in `world` every [`RecordOptions::pose_period`] (default 0: every sample, i.e. every control update) and at the last sample |
 //! | `/robot/path` | `foxglove.PosesInFrame` | the path driven so far (poses at least [`RecordOptions::path_resolution`] apart, plus the latest), every [`RecordOptions::path_period`] and at the end |
 //! | `/grid` | `foxglove.Grid` | the certainty grid as one `UINT8` field `cv`, every [`RecordOptions::grid_period`], and whenever it changed but at most every [`RecordOptions::grid_min_period`], and the final grid at the end |
-//! | `/sonar` | `foxglove.LaserScan` | one scan per reading, see below |
-//! | `/forces` | `foxglove.SceneUpdate` | arrows for the repulsive (red), attractive (green) and resultant (blue) forces at the robot, every sample |
+//! | `/sonar` | `foxglove.LaserScan` | the rotating sonar: one scan per reading; the ring and ideal sensors: one scan per firing, over the whole ring (see below) |
+//! | `/forces` | `foxglove.SceneUpdate` | arrows for the repulsive (red), attractive (green) and resultant (blue) forces at the robot, every [`RecordOptions::forces_period`] (default 0.25 s) and at the last sample |
 //! | `/world` | `foxglove.SceneUpdate` | the whole scene: obstacles, the target, the robot's footprint; at the start, and every `path_period` while an obstacle moves |
 //! | `/events` | `foxglove.Log` | `start`, then `arrival` / `collision` / `stuck` / `timeout` (and anything [`Recorder::log`] adds, e.g. sensor faults) |
 //!
@@ -45,12 +45,19 @@
 //!   `column_count` = width, `cell_size` = `{s, s}`, `row_stride` = width, `cell_stride` = 1,
 //!   `fields = [{name: "cv", offset: 0, type: 1 (UINT8)}]`, `data` = the CVs row-major with
 //!   row 0 at the lowest y: exactly [`CertaintyGrid::cells`](crate::grid::CertaintyGrid::cells).
-//! - **Sonar**: `frame_id = "world"` and `pose` = the sensor at the pose the reading was taken
+//! - **Ring and ideal sensors**: all `count` sonars fire at one time from one pose, so a
+//!   firing is one scan, as a LaserScan is meant to be: `frame_id = "world"`, `pose` = the
+//!   robot at the firing, `start_angle = 0`, `end_angle = (count - 1) * 2 pi / count`, ray `k`
+//!   = sonar `k` (robot angle `k * 2 pi / count`) with its range (or the no-echo range) and
+//!   intensity 1 (echo) or 0 (none). A firing a run ends inside is written reading by
+//!   reading, as below.
+//! - **Rotating sonar** (each reading its own beam at its own time): `frame_id = "world"` and
+//!   `pose` = the sensor at the pose the reading was taken
 //!   from, rotated to the beam's world bearing, so a scan stays where it was measured. The
 //!   beam is drawn as a fan of [`RecordOptions::sonar_fan_rays`] equal ranges from
 //!   `start_angle = -beam/2` to `end_angle = +beam/2` (the sonar cannot tell where in its cone
-//!   the echo came from; the ideal sensor's exact ray is a 2-ray fan 2 degrees wide). No
-//!   echo: every range is [`no_echo_range`] (the maximum range plus 1 cm: "nothing up to the
+//!   the echo came from; an ideal ray re-published extrapolated is a 2-ray fan 2 degrees
+//!   wide). No echo: every range is [`no_echo_range`] (the maximum range plus 1 cm: "nothing up to the
 //!   maximum range") and the intensities are 0. A fresh reading has intensities 1. At the end
 //!   of each scan cycle, every reading-table slot that still holds an echo not refreshed in
 //!   that cycle is published again at its original place, stamped with the time the cycle
@@ -101,10 +108,11 @@ use mcap::{McapError, WriteOptions, Writer};
 
 use crate::error::{ParamError, non_negative, positive};
 use crate::grid::CertaintyGrid;
-use crate::math::{Pose2, Vec2, angle_diff, atan2, norm, sin_cos};
+use crate::math::{Pose2, Vec2, angle_diff, atan2, norm, sin_cos, wrap_angle};
 use crate::metrics::{Outcome, Sample};
 use crate::navigator::Navigator;
 use crate::sim::{Observer, ReadingRecord, SensorKind, Setup, SimMode};
+use crate::vff::Forces;
 use crate::world::{Geometry, Obstacle};
 
 /// The JSON Schema documents of the schemas (`schema.rs`).
@@ -272,18 +280,33 @@ pub enum Compression {
 }
 
 /// How a [`Recorder`] writes. Keys in errors are `record.<field>`.
+///
+/// The periods are simulated time between two messages of a topic; `0` writes at every
+/// control update. A topic that skips samples still gets the last sample at the end of the
+/// run. The defaults keep the cost of recording `paper-fig2b` near a fifth of the run's
+/// own cost (the mcap writer costs about 4 400 instructions per message, compression
+/// included, whatever its size): `/robot/pose` and the sonar scans at every update,
+/// `/tf` at 10 Hz (Foxglove interpolates between transforms), the force arrows at 4 Hz.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RecordOptions {
+    /// `/robot/pose` is written at least this far apart, s (>= 0). Default 0: every control
+    /// update, so the poses read back equal the trajectory.
+    pub pose_period: f64,
+    /// The `world -> robot` transform of `/tf` is written at least this far apart, s
+    /// (>= 0). Default 0.1.
+    pub tf_period: f64,
+    /// `/forces` is written at least this far apart, s (>= 0). Default 0.25.
+    pub forces_period: f64,
     /// `/grid` is written at least this often, s (> 0). Default 1.0.
     pub grid_period: f64,
     /// ... and whenever it changed since the last write, but not more often than this, s
-    /// (`0..=grid_period`). Default 0.25.
+    /// (`0..=grid_period`). Default 0.5.
     pub grid_min_period: f64,
     /// `/robot/path` (and `/world` while obstacles move) is written this often, s (> 0).
     /// Default 1.0.
     pub path_period: f64,
     /// Poses of `/robot/path` are kept at least this far apart, m (>= 0; a turn of 0.1 rad
-    /// also keeps one). Default 0.02.
+    /// also keeps one). Default 0.05.
     pub path_resolution: f64,
     /// Target size of a chunk before compression, bytes (`1024..=2^30`). A killed run loses at
     /// most the chunk being written. Default 256 KiB.
@@ -302,10 +325,13 @@ pub struct RecordOptions {
 impl Default for RecordOptions {
     fn default() -> Self {
         Self {
+            pose_period: 0.0,
+            tf_period: 0.1,
+            forces_period: 0.25,
             grid_period: 1.0,
-            grid_min_period: 0.25,
+            grid_min_period: 0.5,
             path_period: 1.0,
-            path_resolution: 0.02,
+            path_resolution: 0.05,
             chunk_size: 256 * 1024,
             compression: Compression::Zstd,
             sonar_fan_rays: 9,
@@ -318,6 +344,9 @@ impl Default for RecordOptions {
 impl RecordOptions {
     /// Check every option; the error names it (`record.grid_period`, ...).
     pub fn validate(&self) -> Result<(), ParamError> {
+        let _ = non_negative("record.pose_period", self.pose_period)?;
+        let _ = non_negative("record.tf_period", self.tf_period)?;
+        let _ = non_negative("record.forces_period", self.forces_period)?;
         let _ = positive("record.grid_period", self.grid_period)?;
         let _ = non_negative("record.grid_min_period", self.grid_min_period)?;
         if self.grid_min_period > self.grid_period {
@@ -510,7 +539,17 @@ pub struct Recorder<W: Write + Seek> {
     path: Vec<Pose2>,
     path_written: Option<f64>,
     world_written: f64,
+    pose_written: Option<f64>,
+    tf_written: Option<f64>,
+    forces_written: Option<f64>,
     last_sample: Option<Sample>,
+    /// The forces after the last sample (written at the end if `/forces` skipped it).
+    last_forces: Forces,
+    /// The readings of the ring or ideal sensor's current firing (same time and pose),
+    /// written as one scan once all `count` are in.
+    batch: Vec<ReadingRecord>,
+    /// Reused (range, intensity) per ray of a ring scan.
+    ring: Vec<(f64, f64)>,
     slots: Vec<Option<SlotReading>>,
     cycle: u64,
     extrapolated_weight: f64,
@@ -605,7 +644,13 @@ impl<W: Write + Seek> Recorder<W> {
             path: Vec::new(),
             path_written: None,
             world_written: 0.0,
+            pose_written: None,
+            tf_written: None,
+            forces_written: None,
             last_sample: None,
+            last_forces: Forces::default(),
+            batch: Vec::new(),
+            ring: Vec::new(),
             slots: Vec::new(),
             cycle: 0,
             extrapolated_weight: 0.5,
@@ -697,6 +742,7 @@ impl<W: Write + Seek> Recorder<W> {
             );
             self.write_final();
         }
+        self.flush_batch();
         if let Some(e) = self.error.take() {
             return Err(e);
         }
@@ -707,15 +753,24 @@ impl<W: Write + Seek> Recorder<W> {
     /// Record one trajectory sample with the navigator's state after it.
     pub fn record_sample(&mut self, sample: &Sample, nav: &Navigator) {
         let t = sample.t;
+        self.flush_batch();
         self.t_last = self.t_last.max(t);
         let pose = Pose2::new(sample.x, sample.y, sample.theta);
-        self.write_tf(t, FRAME_WORLD, FRAME_ROBOT, pose);
+        if due(self.tf_written, t, self.opts.tf_period) {
+            self.write_tf(t, FRAME_WORLD, FRAME_ROBOT, pose);
+            self.tf_written = Some(t);
+        }
         if self.last_sample.is_none() && self.scene.sensor == SensorKind::Rotating {
             let turret = Pose2::new(0.0, 0.0, nav.turret_angle());
             self.write_tf(t, FRAME_ROBOT, FRAME_SONAR, turret);
         }
-        self.write_pose(t, pose);
-        self.write_forces(t, pose, nav);
+        if due(self.pose_written, t, self.opts.pose_period) {
+            self.write_pose(t, pose);
+        }
+        self.last_forces = *nav.forces();
+        if due(self.forces_written, t, self.opts.forces_period) {
+            self.write_forces(t, pose, self.last_forces);
+        }
         self.update_grid(t, nav.grid());
         self.last_sample = Some(*sample);
         self.extend_path(pose);
@@ -731,19 +786,38 @@ impl<W: Write + Seek> Recorder<W> {
     }
 
     /// Record one sonar reading with the navigator's state after it.
+    ///
+    /// The rotating sonar's reading is written at once, as its own scan. The ring and ideal
+    /// sensors fire all `count` directions at one time from one pose: their readings are
+    /// collected and written as one scan over the ring when the last one is in (or when
+    /// anything else is recorded first).
     pub fn record_reading(&mut self, reading: &ReadingRecord, nav: &Navigator) {
         let t = reading.t;
         self.t_last = self.t_last.max(t);
-        if self.scene.sensor == SensorKind::Rotating {
-            self.write_tf(
-                t,
-                FRAME_ROBOT,
-                FRAME_SONAR,
-                Pose2::new(0.0, 0.0, reading.angle),
-            );
+        match self.scene.sensor {
+            SensorKind::Rotating => {
+                self.write_tf(
+                    t,
+                    FRAME_ROBOT,
+                    FRAME_SONAR,
+                    Pose2::new(0.0, 0.0, reading.angle),
+                );
+                self.write_scan(t, reading, fresh_intensity(reading));
+            }
+            SensorKind::Ring { count } | SensorKind::Ideal { count } => {
+                if self
+                    .batch
+                    .first()
+                    .is_some_and(|b| b.t != reading.t || b.pose != reading.pose)
+                {
+                    self.flush_batch();
+                }
+                self.batch.push(*reading);
+                if self.batch.len() >= count {
+                    self.flush_batch();
+                }
+            }
         }
-        let intensity = if reading.range.is_some() { 1.0 } else { 0.0 };
-        self.write_scan(t, reading, intensity);
         let table = nav.readings();
         self.extrapolated_weight = table.config().extrapolated_weight;
         if self.slots.len() != table.directions() {
@@ -777,6 +851,7 @@ impl<W: Write + Seek> Recorder<W> {
 
     /// Record the run's outcome: its event, the final grid and the final path.
     pub fn record_outcome(&mut self, outcome: &Outcome) {
+        self.flush_batch();
         let t = outcome.time();
         let msg = match *outcome {
             Outcome::Reached { time } => {
@@ -823,12 +898,26 @@ impl<W: Write + Seek> Recorder<W> {
     }
 
     fn write_final(&mut self) {
+        self.flush_batch();
         if self.grid_dirty {
             let t = self.grid_time;
             self.write_grid(t);
         }
         let t = self.t_last;
-        if self.last_sample.is_some() {
+        if let Some(last) = self.last_sample {
+            // The topics that skip samples end at the last one.
+            let pose = Pose2::new(last.x, last.y, last.theta);
+            if self.tf_written != Some(last.t) {
+                self.write_tf(last.t, FRAME_WORLD, FRAME_ROBOT, pose);
+                self.tf_written = Some(last.t);
+            }
+            if self.pose_written != Some(last.t) {
+                self.write_pose(last.t, pose);
+            }
+            if self.forces_written != Some(last.t) {
+                let f = self.last_forces;
+                self.write_forces(last.t, pose, f);
+            }
             self.write_path(t);
         }
         if self.any_moving {
@@ -866,6 +955,7 @@ impl<W: Write + Seek> Recorder<W> {
         s.push(b'}');
         self.emit(self.ch.pose, ns, &s);
         self.buf = s;
+        self.pose_written = Some(t);
     }
 
     fn extend_path(&mut self, p: Pose2) {
@@ -1005,9 +1095,98 @@ impl<W: Write + Seek> Recorder<W> {
         self.buf = s;
     }
 
-    fn write_forces(&mut self, t: f64, p: Pose2, nav: &Navigator) {
+    /// The readings collected in [`Self::batch`] as one scan over the ring; if they do not
+    /// make a whole ring (a run cut inside a firing), each as its own scan instead.
+    fn flush_batch(&mut self) {
+        if self.batch.is_empty() {
+            return;
+        }
+        let batch = core::mem::take(&mut self.batch);
+        if !self.write_ring_scan(&batch) {
+            for r in &batch {
+                self.write_scan(r.t, r, fresh_intensity(r));
+            }
+        }
+        self.batch = batch;
+        self.batch.clear();
+    }
+
+    /// One `LaserScan` of a whole ring firing: `pose` = the robot at the readings, so ray
+    /// `k` lies at `k * 2 pi / count` in the robot frame, as the ring's sonar `k` does.
+    /// Returns `false` (writing nothing) unless `batch` holds exactly one reading per sonar
+    /// at one time and pose.
+    fn write_ring_scan(&mut self, batch: &[ReadingRecord]) -> bool {
+        let n = batch.len();
+        let (Some(first), SensorKind::Ring { count } | SensorKind::Ideal { count }) =
+            (batch.first(), self.scene.sensor)
+        else {
+            return false;
+        };
+        if n != count {
+            return false;
+        }
+        let step = core::f64::consts::TAU / n as f64;
+        let no_echo = no_echo_range(self.scene.max_range);
+        let mut rays = core::mem::take(&mut self.ring);
+        rays.clear();
+        rays.resize(n, (f64::NAN, 0.0));
+        let mut whole = true;
+        for r in batch {
+            let mut a = wrap_angle(r.angle);
+            if a < 0.0 {
+                a += core::f64::consts::TAU;
+            }
+            let k = libm::round(a / step);
+            let ok =
+                r.t == first.t && r.pose == first.pose && (a - k * step).abs() < 1e-6 && k >= 0.0;
+            let slot = if ok {
+                rays.get_mut(k as usize % n)
+            } else {
+                None
+            };
+            match slot {
+                Some(slot) if slot.0.is_nan() => {
+                    *slot = (r.range.unwrap_or(no_echo), fresh_intensity(r));
+                }
+                _ => whole = false,
+            }
+        }
+        if whole {
+            let ns = nanos(first.t);
+            let p = first.pose;
+            let mut s = core::mem::take(&mut self.buf);
+            s.clear();
+            s.push_str("{\"timestamp\":");
+            time(&mut s, ns);
+            s.push_str(",\"frame_id\":\"world\",\"pose\":");
+            pose(&mut s, fix, p.x, p.y, 0.0, p.theta);
+            s.push_str(",\"start_angle\":0,\"end_angle\":");
+            fix(&mut s, step * (n - 1) as f64);
+            s.push_str(",\"ranges\":[");
+            for (i, &(range, _)) in rays.iter().enumerate() {
+                if i > 0 {
+                    s.push(b',');
+                }
+                fix(&mut s, range);
+            }
+            s.push_str("],\"intensities\":[");
+            for (i, &(_, intensity)) in rays.iter().enumerate() {
+                if i > 0 {
+                    s.push(b',');
+                }
+                s.push(if intensity > 0.0 { b'1' } else { b'0' });
+            }
+            s.push_str("]}");
+            self.emit(self.ch.sonar, ns, &s);
+            self.buf = s;
+        }
+        self.ring = rays;
+        whole
+    }
+
+    fn write_forces(&mut self, t: f64, p: Pose2, f: Forces) {
+        self.forces_written = Some(t);
         let ns = nanos(t);
-        let f = *nav.forces();
         let mut s = core::mem::take(&mut self.buf);
         s.clear();
         s.push_str("{\"deletions\":[],\"entities\":[");
@@ -1117,7 +1296,7 @@ fn register_channels<W: Write + Seek>(w: &mut Writer<W>) -> Result<ChannelIds, M
         let sid = match schema_ids.get(schema) {
             Some(&id) => id,
             None => {
-                let text = schema::document(schema).to_string();
+                let text = schema::document_text(schema);
                 let id = w.add_schema(schema, SCHEMA_ENCODING, text.as_bytes())?;
                 let _ = schema_ids.insert(schema, id);
                 id
@@ -1155,6 +1334,9 @@ fn metadata(scene: &RecordScene, opts: &RecordOptions) -> Metadata {
     put("record.grid_period", opts.grid_period.to_string());
     put("record.grid_min_period", opts.grid_min_period.to_string());
     put("record.path_period", opts.path_period.to_string());
+    put("record.pose_period", opts.pose_period.to_string());
+    put("record.tf_period", opts.tf_period.to_string());
+    put("record.forces_period", opts.forces_period.to_string());
     if let Some(text) = &opts.scenario_toml {
         put(METADATA_SCENARIO, text.clone());
     }
@@ -1168,6 +1350,16 @@ fn metadata(scene: &RecordScene, opts: &RecordOptions) -> Metadata {
 // JSON text helpers (messages are written by hand into a reused buffer: no allocation per
 // message once the buffer has grown)
 // ---------------------------------------------------------------------------------------------
+
+/// Whether a topic last written at `last` (s) is due again at `t` (s) for `period` (s).
+fn due(last: Option<f64>, t: f64, period: f64) -> bool {
+    last.is_none_or(|tw| t - tw >= period - TIME_SLACK)
+}
+
+/// Intensity of a fresh reading: 1 with an echo, 0 without.
+fn fresh_intensity(r: &ReadingRecord) -> f64 {
+    if r.range.is_some() { 1.0 } else { 0.0 }
+}
 
 /// `t` seconds as nanoseconds (0 for negative or NaN, saturating above).
 fn nanos(t: f64) -> u64 {
@@ -1688,15 +1880,38 @@ mod tests {
             let dtheta = angle_diff(s.theta, yaw_of(&p["orientation"]));
             assert!(dtheta.abs() < 1e-9, "{s:?}");
         }
-        // The world -> robot transform says the same.
+    }
+
+    #[test]
+    fn robot_transforms_follow_their_period_and_equal_the_samples() {
+        let (result, _, msgs) = ideal_log();
+        let period = RecordOptions::default().tf_period;
         let tf: Vec<_> = on(msgs, TOPIC_TF)
             .filter(|m| m.json["child_frame_id"] == "robot")
             .collect();
-        assert_eq!(tf.len(), result.samples.len());
-        let last = result.samples.last().unwrap();
-        let t = &tf.last().unwrap().json;
-        assert_eq!(t["parent_frame_id"], "world");
-        assert!((f(&t["translation"]["x"]) - last.x).abs() < 1e-12);
+        for m in &tf {
+            let s = result
+                .samples
+                .iter()
+                .find(|s| nanos(s.t) == m.log_time)
+                .expect("a transform at a sample's time");
+            assert_eq!(m.json["parent_frame_id"], "world");
+            assert!((f(&m.json["translation"]["x"]) - s.x).abs() < 1e-12);
+            assert!((f(&m.json["translation"]["y"]) - s.y).abs() < 1e-12);
+        }
+        let times: Vec<f64> = tf.iter().map(|m| m.log_time as f64 * 1e-9).collect();
+        // Apart by the period, but for the last sample's transform written at the end.
+        for w in times[..times.len() - 1].windows(2) {
+            assert!(w[1] - w[0] >= period - 1e-6, "{w:?}");
+        }
+        let span = result.samples.last().unwrap().t;
+        assert!(
+            times.len() as f64 >= span / period,
+            "{} over {span} s",
+            times.len()
+        );
+        // The last sample always gets its transform.
+        assert_eq!(tf.last().unwrap().log_time, nanos(span));
     }
 
     #[test]
@@ -1864,7 +2079,7 @@ mod tests {
     #[test]
     fn truncated_logs_are_read_up_to_their_last_complete_chunk() {
         let opts = RecordOptions {
-            chunk_size: 4096,
+            chunk_size: 1024,
             ..RecordOptions::default()
         };
         // A short run (it times out) keeps the 200 scans fast.
@@ -2109,12 +2324,85 @@ mod tests {
         assert!(result.readings.iter().all(|r| r.range.is_none()));
         let msgs = messages(&bytes);
         let scans: Vec<_> = on(&msgs, TOPIC_SONAR).collect();
-        assert_eq!(scans.len(), result.readings.len());
+        assert_eq!(scans.len(), result.readings.len() / 12);
         for m in scans {
             let j = &m.json;
-            assert_eq!(f(&j["ranges"][0]), no_echo_range(6.0));
-            assert!(f(&j["ranges"][1]) > 6.0);
-            assert_eq!(f(&j["intensities"][0]), 0.0);
+            for k in 0..12 {
+                assert_eq!(f(&j["ranges"][k]), no_echo_range(6.0));
+                assert_eq!(f(&j["intensities"][k]), 0.0);
+            }
+        }
+    }
+
+    #[test]
+    fn an_ideal_firing_is_one_scan_over_the_ring() {
+        let (result, _, msgs) = ideal_log();
+        let scans: Vec<_> = on(msgs, TOPIC_SONAR).collect();
+        // One firing of the 12 rays per control update.
+        assert_eq!(scans.len() * 12, result.readings.len());
+        for (m, firing) in scans.iter().zip(result.readings.chunks(12)) {
+            let j = &m.json;
+            let r0 = &firing[0];
+            assert_eq!(m.log_time, nanos(r0.t));
+            assert_eq!(j["frame_id"], "world");
+            assert!((f(&j["pose"]["position"]["x"]) - r0.pose.x).abs() < 1e-6);
+            let yaw = yaw_of(&j["pose"]["orientation"]);
+            assert!(angle_diff(r0.pose.theta, yaw).abs() < 1e-5);
+            assert_eq!(f(&j["start_angle"]), 0.0);
+            let step = core::f64::consts::TAU / 12.0;
+            assert!((f(&j["end_angle"]) - 11.0 * step).abs() < 1e-6);
+            let ranges = j["ranges"].as_array().unwrap();
+            assert_eq!(ranges.len(), 12);
+            // Ray k is the reading at robot angle k * 30 degrees.
+            for r in firing {
+                let mut a = wrap_angle(r.angle);
+                if a < 0.0 {
+                    a += core::f64::consts::TAU;
+                }
+                let k = libm::round(a / step) as usize % 12;
+                match r.range {
+                    Some(d) => {
+                        assert!((f(&ranges[k]) - d).abs() < 1e-6, "{k}: {d}");
+                        assert_eq!(f(&j["intensities"][k]), 1.0);
+                    }
+                    None => assert_eq!(f(&ranges[k]), no_echo_range(6.0)),
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn a_ring_firing_is_one_scan_and_a_cut_firing_keeps_its_readings() {
+        let s = setup(post(), SensorKind::Ring { count: 12 });
+        let mut rec = Recorder::new(Cursor::new(Vec::new()), &s, RecordOptions::default()).unwrap();
+        let nav = crate::sim::check(&s).unwrap();
+        let reading = |k: usize, t: f64| ReadingRecord {
+            t,
+            angle: wrap_angle(k as f64 * core::f64::consts::TAU / 12.0),
+            bearing: 0.0,
+            range: Some(1.0 + 0.1 * k as f64),
+            pose: Pose2::new(0.5, 0.25, 0.3),
+        };
+        // A whole firing (in the schedule's sorted order), then five readings of a firing
+        // the run ends inside.
+        for k in [7, 8, 9, 10, 11, 0, 1, 2, 3, 4, 5, 6] {
+            rec.record_reading(&reading(k, 0.065), &nav);
+        }
+        for k in 0..5 {
+            rec.record_reading(&reading(k, 0.13), &nav);
+        }
+        let bytes = rec.finish().unwrap().into_inner();
+        let msgs = messages(&bytes);
+        let scans: Vec<_> = on(&msgs, TOPIC_SONAR).collect();
+        assert_eq!(scans.len(), 1 + 5);
+        let ranges = scans[0].json["ranges"].as_array().unwrap();
+        for (k, r) in ranges.iter().enumerate() {
+            assert!((f(r) - (1.0 + 0.1 * k as f64)).abs() < 1e-9, "{k}");
+        }
+        // The cut firing: each reading as its own beam fan at its bearing.
+        for m in &scans[1..] {
+            assert_eq!(m.log_time, nanos(0.13));
+            assert_eq!(m.json["ranges"].as_array().unwrap().len(), 9);
         }
     }
 
@@ -2153,7 +2441,15 @@ mod tests {
     fn force_arrows_point_along_the_forces() {
         let (result, _, msgs) = ideal_log();
         let forces: Vec<_> = on(msgs, TOPIC_FORCES).collect();
-        assert_eq!(forces.len(), result.samples.len());
+        let span = result.samples.last().unwrap().t;
+        let period = RecordOptions::default().forces_period;
+        assert!(forces.len() as f64 >= span / period, "{}", forces.len());
+        assert!(forces.len() < result.samples.len());
+        assert!(
+            forces
+                .iter()
+                .all(|m| result.samples.iter().any(|s| nanos(s.t) == m.log_time))
+        );
         // Late in the run the attractive force (Fct = 1) is a 0.5 m green arrow toward the
         // target (unless the robot sits on it).
         let m = forces[forces.len() / 2];

@@ -2,9 +2,11 @@
 //! the schemas' documented field lists. Every nested type is inlined because Foxglove does
 //! not follow `$ref`.
 
+use alloc::string::{String, ToString};
 use alloc::vec;
 use alloc::vec::Vec;
 use serde_json::{Map, Value, json};
+use std::sync::OnceLock;
 
 fn object(title: &str, description: &str, fields: Vec<(&str, Value)>) -> Value {
     let mut props = Map::new();
@@ -505,6 +507,24 @@ fn log() -> Value {
             ("line", uint("line in the source file")),
         ],
     )
+}
+
+/// The compact JSON text of [`document`]`(name)` (`null` for a name this module does not
+/// know), rendered once per process and shared by every recorder: building the documents
+/// as JSON trees costs about as much as a whole simulated run, so a recorder must not pay
+/// it each time it starts.
+pub(super) fn document_text(name: &str) -> &'static str {
+    static TEXTS: OnceLock<Vec<(&'static str, String)>> = OnceLock::new();
+    let texts = TEXTS.get_or_init(|| {
+        super::TOPICS
+            .iter()
+            .map(|&(_, schema)| (schema, document(schema).to_string()))
+            .collect()
+    });
+    texts
+        .iter()
+        .find(|(n, _)| *n == name)
+        .map_or("null", |(_, text)| text.as_str())
 }
 
 /// The JSON Schema document of the well-known schema `name` (`Value::Null` for a name
