@@ -13,10 +13,13 @@
 //! radius = 0.1                # footprint radius, m
 //!
 //! [srf08]
+//! backend = "i2c"             # "i2c": this crate's driver on `bus`; "iio": the kernel's
+//!                             # srf08 driver at `iio_device` (then bus and address are unused)
 //! bus = "/dev/i2c-1"
 //! address = 0x70              # 7-bit (0x70..=0x7F) or Devantech's 8-bit form (0xE0..=0xFE)
+//! iio_device = "/sys/bus/iio/devices/iio:device0"
 //! max_range = 6.0             # m; sets the range register (and the ranging time)
-//! max_gain = 31               # 0..=31
+//! max_gain = 31               # 0..=31 (the register index; the IIO backend writes its gain value)
 //!
 //! [turret]
 //! driver = "uln2003"          # or "step_dir" (then chip, step, dir, enable, mode_pins, microstep)
@@ -98,7 +101,7 @@ use embedded_hal::i2c::I2c;
 use vff_core::navigator::Navigator;
 
 use crate::drive::{DiffDrive, DriveConfig};
-use crate::robot::{AnyStepper, Clock, LoopConfig, Robot};
+use crate::robot::{AnyStepper, Clock, LoopConfig, RangeSensor, Robot};
 use crate::srf08::{
     self, Address, DEFAULT_ADDRESS, Srf08, max_range_for_register, range_register_for,
     ranging_time_for_register,
@@ -226,11 +229,27 @@ pub struct RobotSection {
     pub radius: f64,
 }
 
+/// How the SRF-08 is reached (`srf08.backend`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum SensorBackend {
+    /// This crate's driver ([`Srf08`]) on the I2C bus `srf08.bus` (default).
+    #[default]
+    I2c,
+    /// The Linux kernel's IIO `srf08` driver at `srf08.iio_device`
+    /// ([`crate::iio::IioSrf08`]).
+    Iio,
+}
+
 /// `[srf08]`: the sonar.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SensorSettings {
+    /// How the sensor is reached (default [`SensorBackend::I2c`]).
+    pub backend: SensorBackend,
     /// The I2C bus device (default `/dev/i2c-1`).
     pub bus: String,
+    /// The IIO device directory of the kernel driver (default
+    /// `/sys/bus/iio/devices/iio:device0`), for [`SensorBackend::Iio`].
+    pub iio_device: String,
     /// The sensor's address (default 0x70).
     pub address: Address,
     /// Requested maximum range, m (default 6.0).
@@ -310,7 +329,9 @@ impl Default for Config {
                 radius: 0.1,
             },
             srf08: SensorSettings {
+                backend: SensorBackend::I2c,
                 bus: "/dev/i2c-1".to_owned(),
+                iio_device: "/sys/bus/iio/devices/iio:device0".to_owned(),
                 address: DEFAULT_ADDRESS,
                 max_range: 6.0,
                 max_gain: srf08::MAX_GAIN,
@@ -401,6 +422,13 @@ impl Config {
                 "robot.radius",
                 r.radius,
                 "a finite radius in metres > 0",
+            ));
+        }
+        if self.srf08.backend == SensorBackend::Iio && self.srf08.iio_device.is_empty() {
+            return Err(KeyError::text(
+                "srf08.iio_device",
+                "\"\"",
+                "an IIO device directory such as \"/sys/bus/iio/devices/iio:device0\"",
             ));
         }
         if self.srf08.bus.is_empty() {
@@ -545,6 +573,16 @@ pub type AssemblyError<I2C, P, OE> = BuildError<
 pub type Assembly<I2C, P, D, C, OE> =
     Result<ConfiguredRobot<I2C, P, D, C>, AssemblyError<I2C, P, OE>>;
 
+/// The robot type [`Config::assemble_with_sensor`] builds around range sensor `S`.
+pub type SensorRobot<S, P, D, C> =
+    Robot<S, Turret<AnyStepper<P, D>>, DiffDrive<AnyStepper<P, D>>, C>;
+
+/// What [`Config::assemble_with_sensor`] returns.
+pub type SensorAssembly<S, P, D, C, IE, OE> = Result<
+    SensorRobot<S, P, D, C>,
+    BuildError<IE, <P as embedded_hal::digital::ErrorType>::Error, OE>,
+>;
+
 /// Why [`Config::assemble`] could not build the robot. `IE` is the bus's error, `PE` the
 /// pins' error, `OE` the error of opening a pin.
 #[derive(Debug, Clone, PartialEq)]
@@ -607,8 +645,8 @@ impl Config {
         &self,
         target: Vec2,
         i2c: I2C,
-        mut open_pin: impl FnMut(&str, u32) -> Result<P, OE>,
-        mut delay: impl FnMut() -> D,
+        open_pin: impl FnMut(&str, u32) -> Result<P, OE>,
+        delay: impl FnMut() -> D,
         clock: C,
     ) -> Assembly<I2C, P, D, C, OE>
     where
@@ -617,7 +655,6 @@ impl Config {
         D: DelayNs,
         C: Clock,
     {
-        let nav = Navigator::new(self.navigator_config(), self.robot.start, target)?;
         let mut sensor = Srf08::new(i2c, self.srf08.address);
         sensor
             .set_range_register(self.srf08.range_register())
@@ -625,9 +662,31 @@ impl Config {
         sensor
             .set_max_gain(self.srf08.max_gain)
             .map_err(BuildError::Sensor)?;
+        self.assemble_with_sensor(target, sensor, open_pin, delay, clock)
+    }
+
+    /// Like [`Config::assemble`], around a range sensor that is already set up (e.g. the
+    /// kernel IIO driver's [`crate::iio::IioSrf08`]): opens the motor pins, builds the
+    /// turret, the drive, the navigator and the loop. `IE` is free: this never returns
+    /// [`BuildError::Sensor`].
+    pub fn assemble_with_sensor<S, P, D, C, OE, IE>(
+        &self,
+        target: Vec2,
+        sensor: S,
+        mut open_pin: impl FnMut(&str, u32) -> Result<P, OE>,
+        mut delay: impl FnMut() -> D,
+        clock: C,
+    ) -> SensorAssembly<S, P, D, C, IE, OE>
+    where
+        S: RangeSensor,
+        P: OutputPin,
+        D: DelayNs,
+        C: Clock,
+    {
+        let nav = Navigator::new(self.navigator_config(), self.robot.start, target)?;
         let mut motor = |section: &'static str,
                          wiring: &MotorWiring|
-         -> Result<AnyStepper<P, D>, AssemblyError<I2C, P, OE>> {
+         -> Result<AnyStepper<P, D>, BuildError<IE, P::Error, OE>> {
             let mut open = |key: String, line: u32| {
                 open_pin(&key, line).map_err(|error| BuildError::OpenPin { key, line, error })
             };
@@ -961,7 +1020,9 @@ struct RawRobot {
 #[derive(Debug, Default, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 struct RawSrf08 {
+    backend: Option<String>,
     bus: Option<String>,
+    iio_device: Option<String>,
     address: Option<i64>,
     max_range: Option<f64>,
     max_gain: Option<i64>,
@@ -1164,6 +1225,8 @@ const SEQUENCES: &[(&str, Sequence)] = &[
     ("full", Sequence::Full),
     ("half", Sequence::Half),
 ];
+const BACKENDS: &[(&str, SensorBackend)] =
+    &[("i2c", SensorBackend::I2c), ("iio", SensorBackend::Iio)];
 const CHIPS: &[(&str, Chip)] = &[("a4988", Chip::A4988), ("drv8825", Chip::Drv8825)];
 const DRIVERS: &[(&str, bool)] = &[("uln2003", false), ("step_dir", true)];
 const MICROSTEPS: &[(i64, Microstep)] = &[
@@ -1366,7 +1429,12 @@ impl RawConfig {
             }
         };
         let srf08 = SensorSettings {
+            backend: match s.backend.as_deref() {
+                Some(b) => choice("srf08.backend", b, BACKENDS)?,
+                None => d.srf08.backend,
+            },
             bus: s.bus.clone().unwrap_or(d.srf08.bus),
+            iio_device: s.iio_device.clone().unwrap_or(d.srf08.iio_device),
             address,
             max_range: s.max_range.unwrap_or(d.srf08.max_range),
             max_gain: match s.max_gain {
@@ -1756,6 +1824,25 @@ mod tests {
         assert_eq!(e.key, "controller.v_max");
         let e = err("[grid]\ndecay_amount = 2\n");
         assert_eq!(e.key, "grid.decay_interval");
+    }
+
+    #[test]
+    fn the_sensor_backend_is_chosen_by_name() {
+        let c = Config::from_toml_str(
+            "[srf08]\nbackend = \"iio\"\niio_device = \"/sys/bus/iio/devices/iio:device3\"\n",
+            "r",
+        )
+        .unwrap();
+        assert_eq!(c.srf08.backend, SensorBackend::Iio);
+        assert_eq!(c.srf08.iio_device, "/sys/bus/iio/devices/iio:device3");
+        let e = err("[srf08]\nbackend = \"spi\"\n");
+        assert_eq!(
+            (e.key.as_str(), e.value.as_deref()),
+            ("srf08.backend", Some("\"spi\""))
+        );
+        assert!(e.message.contains("\"i2c\", \"iio\""), "{e}");
+        let e = err("[srf08]\nbackend = \"iio\"\niio_device = \"\"\n");
+        assert_eq!(e.key, "srf08.iio_device");
     }
 
     #[test]

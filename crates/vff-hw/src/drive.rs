@@ -10,13 +10,20 @@
 //! `w_left = (v - omega b / 2) / r`, `w_right = (v + omega b / 2) / r` (rad/s), and
 //! `steps/s = w N / (2 pi)`. When a wheel would exceed `max_step_rate`, both are scaled by
 //! the same factor, which keeps the turning radius `v / omega`.
+//!
+//! The wheel mapping and the arc odometry are vff-core's ([`kinematics::DiffDrive`],
+//! [`kinematics::Odometry`]); this module adds what stepper motors need on top: steps
+//! instead of radians, the saturation scaling, the acceleration limit and the step
+//! accumulation.
 
 use core::f64::consts::TAU;
 use core::fmt;
 
 use vff_core::ParamError;
+use vff_core::control::Command;
 use vff_core::error::{finite, non_negative, positive};
-use vff_core::math::{Pose2, sin_cos, wrap_angle};
+use vff_core::kinematics;
+use vff_core::math::Pose2;
 
 use crate::stepper::{Direction, StepAccumulator, Stepper};
 
@@ -92,6 +99,16 @@ impl DriveConfig {
         TAU * self.wheel_radius / f64::from(self.steps_per_turn)
     }
 
+    /// Wheel turn per step, radians: `2 pi / N`.
+    pub fn radians_per_step(&self) -> f64 {
+        TAU / f64::from(self.steps_per_turn)
+    }
+
+    /// The drive geometry in vff-core's terms (wheel radius and track width validated).
+    pub fn kinematics(&self) -> Result<kinematics::DiffDrive, ParamError> {
+        kinematics::DiffDrive::new(self.wheel_radius, self.track_width)
+    }
+
     /// The wheel step rates for forward speed `v` (m/s) and turn rate `omega` (rad/s),
     /// scaled together when either exceeds `max_step_rate`.
     ///
@@ -105,11 +122,22 @@ impl DriveConfig {
     /// assert_eq!(w.left, w.right);
     /// assert!(!w.saturated);
     /// ```
+    ///
+    /// A configuration whose wheel radius or track width fails [`DriveConfig::validate`]
+    /// has no wheel rates: the result is NaN rates with `scale` NaN.
     pub fn wheel_rates(&self, v: f64, omega: f64) -> WheelRates {
-        let half = omega * self.track_width / 2.0;
+        let Ok(geometry) = self.kinematics() else {
+            return WheelRates {
+                left: f64::NAN,
+                right: f64::NAN,
+                scale: f64::NAN,
+                saturated: false,
+            };
+        };
+        let w = geometry.wheel_rates(Command::new(v, omega));
         let per_rad = f64::from(self.steps_per_turn) / TAU;
-        let left = (v - half) / self.wheel_radius * per_rad;
-        let right = (v + half) / self.wheel_radius * per_rad;
+        let left = w.left * per_rad;
+        let right = w.right * per_rad;
         let peak = left.abs().max(right.abs());
         if peak > self.max_step_rate {
             let scale = self.max_step_rate / peak;
@@ -131,25 +159,30 @@ impl DriveConfig {
 
     /// The `(v, omega)` (m/s, rad/s) that wheel step rates `left`, `right` (steps/s)
     /// produce: the inverse of [`DriveConfig::wheel_rates`] without saturation.
+    /// NaN for a configuration whose geometry fails [`DriveConfig::validate`].
     pub fn velocity(&self, left: f64, right: f64) -> (f64, f64) {
-        let m = self.metres_per_step();
-        let (vl, vr) = (left * m, right * m);
-        ((vl + vr) / 2.0, (vr - vl) / self.track_width)
+        let Ok(geometry) = self.kinematics() else {
+            return (f64::NAN, f64::NAN);
+        };
+        let per_step = self.radians_per_step();
+        let c = geometry.command(kinematics::WheelRates {
+            left: left * per_step,
+            right: right * per_step,
+        });
+        (c.v, c.omega)
     }
 }
 
-/// Dead reckoning of a differential drive from wheel steps.
+/// Dead reckoning of a differential drive from wheel steps: vff-core's
+/// [`kinematics::Odometry`] fed with the steps counted.
 ///
 /// Each update treats the motion as one circular arc: the wheels roll `ds_l`, `ds_r`
 /// (metres, `r dphi`), the heading turns `dtheta = (ds_r - ds_l) / b`, and the robot
-/// moves along the chord `ds sinc(dtheta / 2)` in the mid-heading direction
-/// `theta + dtheta / 2`: exact for constant wheel rates between updates.
+/// follows the arc of that length and turn: exact for constant wheel rates between updates.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Odometry {
-    pose: Pose2,
-    metres_per_step: f64,
-    track_width: f64,
-    distance: f64,
+    inner: kinematics::Odometry,
+    radians_per_step: f64,
 }
 
 impl Odometry {
@@ -157,49 +190,32 @@ impl Odometry {
     pub fn new(config: &DriveConfig, pose: Pose2) -> Result<Self, ParamError> {
         config.validate()?;
         Ok(Self {
-            pose,
-            metres_per_step: config.metres_per_step(),
-            track_width: config.track_width,
-            distance: 0.0,
+            inner: kinematics::Odometry::new(config.kinematics()?, pose),
+            radians_per_step: config.radians_per_step(),
         })
     }
 
     /// The current pose estimate (metres, radians; heading in `(-pi, pi]`).
     pub fn pose(&self) -> Pose2 {
-        self.pose
+        self.inner.pose()
     }
 
     /// Reset the pose estimate (e.g. from an external fix).
     pub fn set_pose(&mut self, pose: Pose2) {
-        self.pose = pose;
+        self.inner.set_pose(pose);
     }
 
     /// Path length travelled by the robot's centre so far, metres (always >= 0).
     pub fn distance(&self) -> f64 {
-        self.distance
+        self.inner.distance()
     }
 
     /// Add `left` and `right` wheel steps (signed, positive forward) and return the new pose.
     pub fn update(&mut self, left: i64, right: i64) -> Pose2 {
-        let dl = left as f64 * self.metres_per_step;
-        let dr = right as f64 * self.metres_per_step;
-        let ds = (dl + dr) / 2.0;
-        let dtheta = (dr - dl) / self.track_width;
-        let h = dtheta / 2.0;
-        let (sh, _) = sin_cos(h);
-        let chord = if h.abs() < 1e-6 {
-            ds * (1.0 - h * h / 6.0)
-        } else {
-            ds * sh / h
-        };
-        let (s, c) = sin_cos(self.pose.theta + h);
-        self.pose = Pose2::new(
-            self.pose.x + chord * c,
-            self.pose.y + chord * s,
-            wrap_angle(self.pose.theta + dtheta),
-        );
-        self.distance += ds.abs();
-        self.pose
+        self.inner.update(
+            left as f64 * self.radians_per_step,
+            right as f64 * self.radians_per_step,
+        )
     }
 }
 
@@ -472,6 +488,7 @@ fn motor_direction(sign: i64, invert: bool) -> Direction {
 mod tests {
     use super::*;
     use core::f64::consts::PI;
+    use vff_core::math::wrap_angle;
 
     fn cfg() -> DriveConfig {
         DriveConfig {

@@ -17,6 +17,12 @@
 //!   traits for the range sensor, turret, drive and clock, with the safety stops.
 //! - [`config`]: the robot configuration file ([`Config`], TOML) and building the robot
 //!   from it on any hardware ([`Config::assemble`]).
+//! - [`iio`]: the SRF-08 through the Linux kernel's IIO `srf08` driver ([`iio::IioSrf08`],
+//!   sysfs files read on a worker thread), the same [`robot::RangeSensor`].
+//! - [`linux`] (feature `linux`): `/dev/i2c-N` and GPIO character-device backends and
+//!   [`linux::build_robot`], which builds the configured robot on real hardware.
+//! - [`record`]: the robot's run as an MCAP log ([`record::RunRecorder`], vff-core's
+//!   recorder fed from the loop's events).
 //! - [`sim`]: emulated hardware ([`sim::SimRig`]: an SRF-08 on an emulated I2C bus, stepper
 //!   motors behind emulated pins, a simulated clock) for hardware-in-the-loop runs.
 //!
@@ -36,6 +42,10 @@
 
 pub mod config;
 pub mod drive;
+pub mod iio;
+#[cfg(feature = "linux")]
+pub mod linux;
+pub mod record;
 pub mod robot;
 pub mod sim;
 pub mod srf08;

@@ -766,6 +766,10 @@ const OVERRUN_LOG_INTERVAL: f64 = 1.0;
 /// The type of the structured log sink.
 pub type LogSink = Box<dyn FnMut(&Event)>;
 
+/// The type of an observer: every [`Event`] with the navigator's state after it (for
+/// recording the run, see [`crate::record`]).
+pub type ObserverSink = Box<dyn FnMut(&Event, &Navigator)>;
+
 /// The robot: a [`Navigator`] driving a sensor, a turret and a drive on a clock. See the
 /// [module docs](self).
 pub struct Robot<S, T, D, C>
@@ -784,6 +788,7 @@ where
     shutdown: Option<Arc<AtomicBool>>,
     watchdog: Option<Box<dyn Watchdog>>,
     log: Option<LogSink>,
+    observer: Option<ObserverSink>,
     phase: Phase,
     t0: f64,
     tick_index: u64,
@@ -848,6 +853,7 @@ where
             shutdown: None,
             watchdog: None,
             log: None,
+            observer: None,
             phase: Phase::Idle,
             t0: 0.0,
             tick_index: 0,
@@ -882,6 +888,13 @@ where
     /// Send every [`Event`] to `sink`.
     pub fn with_log(mut self, sink: impl FnMut(&Event) + 'static) -> Self {
         self.log = Some(Box::new(sink));
+        self
+    }
+
+    /// Send every [`Event`] with the navigator's state after it to `observer` (after the
+    /// log sink has seen it), e.g. a [`crate::record::RunRecorder`].
+    pub fn with_observer(mut self, observer: impl FnMut(&Event, &Navigator) + 'static) -> Self {
+        self.observer = Some(Box::new(observer));
         self
     }
 
@@ -1005,8 +1018,15 @@ where
     }
 
     fn emit(&mut self, time: f64, kind: EventKind) {
+        if self.log.is_none() && self.observer.is_none() {
+            return;
+        }
+        let event = Event { time, kind };
         if let Some(log) = self.log.as_mut() {
-            log(&Event { time, kind });
+            log(&event);
+        }
+        if let Some(observer) = self.observer.as_mut() {
+            observer(&event, &self.nav);
         }
     }
 

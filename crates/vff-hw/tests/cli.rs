@@ -127,17 +127,82 @@ fn usage_errors_exit_with_code_2() {
     }
 }
 
+#[cfg(not(feature = "linux"))]
 #[test]
-fn hardware_and_recording_are_not_pretended() {
+fn hardware_needs_the_linux_feature() {
     let cfg = config_file("hw", GOOD);
-    let c = cfg.to_str().unwrap();
-    let (code, _, err) = run(&["--config", c]);
+    let (code, _, err) = run(&["--config", cfg.to_str().unwrap()]);
     assert_eq!(code, 3);
     assert!(
         err.contains("real hardware is not available in this build"),
         "{err}"
     );
-    let (code, _, err) = run(&["--config", c, "--sim", "post", "--record", "run.mcap"]);
-    assert_eq!(code, 3);
-    assert!(err.contains("MCAP is not available in this build"), "{err}");
+    assert!(err.contains("--features linux"), "{err}");
+}
+
+#[cfg(feature = "linux")]
+#[test]
+fn hardware_errors_name_the_device() {
+    let cfg = config_file(
+        "hw-linux",
+        "[robot]\ntarget = [1.0, 0.0]\n[srf08]\nbus = \"/nonexistent/i2c-7\"\n",
+    );
+    let (code, out, err) = run(&["--config", cfg.to_str().unwrap()]);
+    assert_eq!(code, 1, "{out}\n{err}");
+    assert!(err.contains("/nonexistent/i2c-7"), "{err}");
+}
+
+/// `loop: ... N commands` of the summary.
+fn commands_in(summary: &str) -> u64 {
+    let line = summary
+        .lines()
+        .find(|l| l.starts_with("loop:"))
+        .expect("loop line");
+    let before = line.split(" commands").next().unwrap();
+    before.rsplit(' ').next().unwrap().parse().unwrap()
+}
+
+#[test]
+fn a_recorded_run_has_the_simulators_topics() {
+    let cfg = config_file("record", GOOD);
+    let log = cfg.with_file_name("run.mcap");
+    let (code, out, err) = run(&[
+        "--config",
+        cfg.to_str().unwrap(),
+        "--sim",
+        "post",
+        "--record",
+        log.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{out}\n{err}");
+    assert!(out.contains("record:         "), "{out}");
+    let summary = vff_core::record::summarize(&std::fs::read(&log).unwrap()).unwrap();
+    assert!(summary.complete);
+    for (topic, _) in vff_core::record::TOPICS {
+        assert!(summary.topic(topic).is_some(), "{topic}");
+    }
+    assert_eq!(
+        summary
+            .topic(vff_core::record::TOPIC_POSE)
+            .unwrap()
+            .message_count,
+        commands_in(&out)
+    );
+}
+
+#[test]
+fn an_unwritable_log_fails_before_the_run() {
+    let cfg = config_file("record-bad", GOOD);
+    let (code, out, err) = run(&[
+        "--config",
+        cfg.to_str().unwrap(),
+        "--sim",
+        "post",
+        "--record",
+        "/nonexistent/dir/run.mcap",
+    ]);
+    assert_eq!(code, 3, "{out}\n{err}");
+    assert!(err.contains("/nonexistent/dir/run.mcap"), "{err}");
+    assert!(out.is_empty(), "the robot ran: {out}");
+    assert!(!err.contains("start: pose"), "{err}");
 }

@@ -1,20 +1,29 @@
 //! `vff-robot`: the VFF robot, on its hardware or hardware-in-the-loop against emulated
 //! hardware in a simulated world. Run `vff-robot --help` for the options and exit codes.
 
+use core::cell::RefCell;
 use core::sync::atomic::AtomicBool;
-use std::io::Write as _;
-use std::path::PathBuf;
+use std::fs::File;
+use std::io::{BufWriter, Write as _};
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
+use std::rc::Rc;
 use std::sync::Arc;
 use std::time::Instant;
 
 use vff_core::Vec2;
 use vff_core::math::Pose2;
+use vff_core::metrics::Outcome;
+use vff_core::navigator::Navigator;
+use vff_core::record::RecordOptions;
 use vff_core::scenario::Scenario;
 use vff_core::sonar::SonarModel;
 use vff_core::world::{Obstacle, Shape, World};
 use vff_hw::config::Config;
-use vff_hw::robot::{Event, Status, StopReason, Watchdog};
+use vff_hw::record::{RunRecorder, robot_scene};
+use vff_hw::robot::{
+    Clock, Drive, Event, RangeSensor, Robot, Status, StopReason, TurretAxis, Watchdog,
+};
 use vff_hw::sim::{RigConfig, SimRig, build_robot};
 
 const HELP: &str = "\
@@ -38,15 +47,21 @@ OPTIONS:
                       wiring, parameters) from --config.
     --target X,Y      The target in metres. Without it: the scenario's target in simulation,
                       robot.target of the config on hardware.
-    --record PATH     Record the run to MCAP. Not available in this build.
+    --record PATH     Record the run to an MCAP log that Foxglove opens: the simulator's
+                      topics (/robot/pose and /tf at every drive command, with the odometry
+                      pose; /sonar, /grid, /forces, /robot/path, /world) and /events with the
+                      sensor faults, errors and the stop reason. The file is created before
+                      anything moves (exit code 3 if it cannot be) and flushed every 5 s.
     --t-max SECONDS   Stop after this long (simulation default 120 s; hardware: no limit).
     -v, --verbose     Log every reading and drive command too.
     -q, --quiet       Print only the final summary and errors.
     -h, --help        Print this help.
     -V, --version     Print the version.
 
-Without --sim the robot would run on its hardware through the Linux backends (/dev/i2c-N,
-GPIO character devices); this build has none and says so (exit code 3).
+Without --sim the robot runs on its hardware: the SRF-08 on srf08.bus (/dev/i2c-N) or through
+the kernel's IIO driver (srf08.backend = \"iio\"), the motors on the GPIO lines of gpio.chip.
+The I2C and GPIO backends need a build with `--features linux`; without it this says so
+(exit code 3). The target is --target or robot.target of the config.
 
 The log goes to standard error, the summary to standard output. SIGINT or SIGTERM stop the
 robot (motors stopped and de-energised); a second SIGINT exits at once. Under systemd with
@@ -59,7 +74,8 @@ EXIT CODES:
         error (the log says which), or the hardware could not be set up; motors stopped
         and de-energised
     2   usage, configuration or scenario error (the message names the file, line, key, value)
-    3   not available in this build: the hardware backends, or --record
+    3   a file could not be written (--record, at the start or while finishing the log),
+        or the hardware backends are not in this build (built without `--features linux`)
     4   time limit reached before arrival; motors stopped and de-energised
     5   interrupted by SIGINT or SIGTERM; motors stopped and de-energised
     6   simulation only: the robot collided with an obstacle
@@ -70,7 +86,7 @@ mod exit {
     pub const ARRIVED: u8 = 0;
     pub const SAFETY_STOP: u8 = 1;
     pub const USAGE: u8 = 2;
-    pub const UNAVAILABLE: u8 = 3;
+    pub const IO: u8 = 3;
     pub const TIME_LIMIT: u8 = 4;
     pub const INTERRUPTED: u8 = 5;
     pub const COLLIDED: u8 = 6;
@@ -289,6 +305,121 @@ fn main() -> ExitCode {
     }
 }
 
+/// The recorder shared by the robot's observer and the end of the run.
+type SharedRecorder = Rc<RefCell<Option<RunRecorder<BufWriter<File>>>>>;
+
+/// Create the log of `--record` before anything moves.
+fn create_recorder(
+    path: &Path,
+    config: &Config,
+    target: Vec2,
+    obstacles: Vec<Obstacle>,
+    beam_width: f64,
+) -> Result<SharedRecorder, Fail> {
+    let scene = robot_scene(config, target, obstacles, beam_width);
+    let rec = RunRecorder::create(path, scene, RecordOptions::default())
+        .map_err(|e| Fail(exit::IO, format!("--record: {e}")))?;
+    Ok(Rc::new(RefCell::new(Some(rec))))
+}
+
+/// Finish the log; `Some(message)` if that failed.
+fn finish_recorder(rec: Option<&SharedRecorder>) -> Option<(String, u32, bool)> {
+    let rec = rec?.borrow_mut().take()?;
+    let count = rec.message_count();
+    match rec.finish() {
+        Ok(_) => Some((String::new(), count, true)),
+        Err(e) => Some((e.to_string(), count, false)),
+    }
+}
+
+/// Install the SIGINT/SIGTERM handlers: the first sets `flag`, a second exits at once.
+fn install_signals(flag: &Arc<AtomicBool>) -> Result<(), Fail> {
+    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        let registered = signal_hook::flag::register_conditional_shutdown(
+            sig,
+            i32::from(exit::INTERRUPTED),
+            flag.clone(),
+        )
+        .and_then(|_| signal_hook::flag::register(sig, flag.clone()));
+        if let Err(e) = registered {
+            return Err(Fail(
+                exit::SAFETY_STOP,
+                format!("cannot install the signal handlers: {e}"),
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// Attach the shutdown flag, the log, the recorder and the systemd notifier to `robot`.
+fn decorate<S, T, D, C>(
+    robot: Robot<S, T, D, C>,
+    shutdown: &Arc<AtomicBool>,
+    args: &Args,
+    rec: Option<&SharedRecorder>,
+) -> Robot<S, T, D, C>
+where
+    S: RangeSensor,
+    T: TurretAxis,
+    D: Drive,
+    C: Clock,
+{
+    let (verbose, quiet) = (args.verbose, args.quiet);
+    let mut robot = robot
+        .with_shutdown_flag(shutdown.clone())
+        .with_log(move |e: &Event| {
+            if verbose || (!quiet && e.is_notable()) {
+                let _ = writeln!(std::io::stderr(), "{e}");
+            }
+        });
+    if let Some(rec) = rec {
+        let sink = rec.clone();
+        robot = robot.with_observer(move |e: &Event, nav: &Navigator| {
+            if let Some(r) = sink.borrow_mut().as_mut() {
+                r.on_event(e, nav);
+            }
+        });
+    }
+    if let Some(n) = SdNotify::from_env() {
+        robot = robot.with_watchdog(n);
+    }
+    robot
+}
+
+/// The exit code of a run that ended with `status`.
+fn exit_code(status: &Result<StopReason, String>) -> u8 {
+    match status {
+        Ok(StopReason::Arrived) => exit::ARRIVED,
+        Ok(StopReason::TimeLimit) => exit::TIME_LIMIT,
+        Ok(StopReason::Shutdown) => exit::INTERRUPTED,
+        Ok(_) | Err(_) => exit::SAFETY_STOP,
+    }
+}
+
+/// Print the recording's line of the summary; the exit code after it.
+fn report_recording(
+    out: &mut impl std::io::Write,
+    path: Option<&Path>,
+    rec: Option<&SharedRecorder>,
+    code: u8,
+) -> u8 {
+    let (Some(path), Some((error, count, ok))) = (path, finish_recorder(rec)) else {
+        return code;
+    };
+    if ok {
+        let _ = writeln!(out, "record:         {} ({count} messages)", path.display());
+        code
+    } else {
+        let _ = writeln!(out, "record:         {} FAILED: {error}", path.display());
+        eprintln!("vff-robot: --record: {error}");
+        if code == exit::ARRIVED {
+            exit::IO
+        } else {
+            code
+        }
+    }
+}
+
 fn run() -> Result<u8, Fail> {
     let Some(args) = parse_args()? else {
         return Ok(exit::ARRIVED);
@@ -300,51 +431,154 @@ fn run() -> Result<u8, Fail> {
         ));
     };
     let mut config = Config::load(&config_path).map_err(|e| Fail(exit::USAGE, e.to_string()))?;
-    if args.record.is_some() {
-        return Err(Fail(
-            exit::UNAVAILABLE,
-            "--record: recording runs to MCAP is not available in this build (the MCAP \
-             recorder has not landed yet); run without --record"
-                .to_owned(),
-        ));
+    if let Some(interval) = SdNotify::watchdog_interval() {
+        config.looping.watchdog_interval = interval;
     }
-    let Some(sim) = args.sim.as_deref() else {
+    match args.sim.clone() {
+        Some(sim) => run_sim(&args, &config_path, config, &sim),
+        None => run_hardware(&args, &config_path, config),
+    }
+}
+
+/// Check that `p` lies in the certainty grid of `config`.
+fn check_in_grid(config: &Config, config_path: &Path, what: &str, p: Vec2) -> Result<(), Fail> {
+    let grid = config.navigator.grid;
+    let max = grid.origin + Vec2::new(grid.width as f64, grid.height as f64) * grid.cell_size;
+    if p.x >= grid.origin.x && p.y >= grid.origin.y && p.x < max.x && p.y < max.y {
+        return Ok(());
+    }
+    Err(Fail(
+        exit::USAGE,
+        format!(
+            "{what} ({}, {}) is outside the certainty grid ({}, {})..({}, {}) of \
+             {}; enlarge [grid] (origin, width, height)",
+            p.x,
+            p.y,
+            grid.origin.x,
+            grid.origin.y,
+            max.x,
+            max.y,
+            config_path.display()
+        ),
+    ))
+}
+
+#[cfg(not(feature = "linux"))]
+fn run_hardware(_args: &Args, config_path: &Path, config: Config) -> Result<u8, Fail> {
+    let _ = config_path;
+    Err(Fail(
+        exit::IO,
+        format!(
+            "real hardware is not available in this build: the Linux backends (the SRF-08 on \
+             {} or through the kernel's IIO driver, GPIO lines on {}) need a build with \
+             `--features linux` (cargo build --release -p vff-hw --features linux). Run \
+             against the emulation with `--sim post` (or a scenario).",
+            config.srf08.bus, config.gpio_chip
+        ),
+    ))
+}
+
+#[cfg(feature = "linux")]
+fn run_hardware(args: &Args, config_path: &Path, config: Config) -> Result<u8, Fail> {
+    let Some(target) = args.target.or(config.robot.target) else {
         return Err(Fail(
-            exit::UNAVAILABLE,
+            exit::USAGE,
             format!(
-                "real hardware is not available in this build: the Linux backends (/dev/i2c-N \
-                 for the SRF-08 on {}, GPIO lines on {}) are not implemented yet. Run against \
-                 the emulation with `--sim post` (or a scenario).",
-                config.srf08.bus, config.gpio_chip
+                "no target: give `--target X,Y` or robot.target in {}",
+                config_path.display()
             ),
         ));
     };
+    check_in_grid(
+        &config,
+        config_path,
+        "the start",
+        config.robot.start.position(),
+    )?;
+    check_in_grid(&config, config_path, "the target", target)?;
+    let rec = match &args.record {
+        Some(path) => Some(create_recorder(
+            path,
+            &config,
+            target,
+            Vec::new(),
+            SonarModel::default().beam_width,
+        )?),
+        None => None,
+    };
+    let shutdown = Arc::new(AtomicBool::new(false));
+    install_signals(&shutdown)?;
+    let robot = vff_hw::linux::build_robot(&config, target)
+        .map_err(|e| Fail(exit::SAFETY_STOP, format!("setting up the hardware: {e}")))?;
+    let mut robot = decorate(robot, &shutdown, args, rec.as_ref());
+
+    let wall = Instant::now();
+    let t_max = args.t_max.unwrap_or(f64::INFINITY);
+    let status = loop {
+        let now = robot.clock().now();
+        match robot.run_until(now + 0.5) {
+            Ok(Status::Stopped(r)) => break Ok(r),
+            Ok(Status::Running) => {}
+            Err(e) => break Err(e.to_string()),
+        }
+        if wall.elapsed().as_secs_f64() >= t_max {
+            break robot
+                .halt(StopReason::TimeLimit)
+                .map(|()| StopReason::TimeLimit)
+                .map_err(|e| e.to_string());
+        }
+    };
+
+    let stats = robot.stats();
+    let odo = robot.drive().pose();
+    let mut out = std::io::stdout().lock();
+    let outcome = match &status {
+        Ok(r) => r.to_string(),
+        Err(e) => format!("stopped by an error: {e}"),
+    };
+    let _ = writeln!(out, "outcome:        {outcome}");
+    let _ = writeln!(out, "time:           {:.3} s", wall.elapsed().as_secs_f64());
+    let _ = writeln!(
+        out,
+        "pose:           ({:.3}, {:.3}, {:.3} rad) by odometry",
+        odo.x, odo.y, odo.theta
+    );
+    let _ = writeln!(
+        out,
+        "target:         ({:.3}, {:.3}), {:.3} m away (odometry)",
+        target.x,
+        target.y,
+        (target - odo.position()).norm()
+    );
+    let _ = writeln!(
+        out,
+        "loop:           {} readings, {} sensor faults, {} commands, {} ticks, {} overruns (max {:.3} ms late)",
+        stats.readings,
+        stats.sensor_faults,
+        stats.commands,
+        stats.ticks,
+        stats.overruns,
+        stats.max_lateness * 1e3
+    );
+    drop(robot);
+    let code = report_recording(
+        &mut out,
+        args.record.as_deref(),
+        rec.as_ref(),
+        exit_code(&status),
+    );
+    let _ = out.flush();
+    Ok(code)
+}
+
+fn run_sim(args: &Args, config_path: &Path, mut config: Config, sim: &str) -> Result<u8, Fail> {
     let world = load_world(sim)?;
     config.robot.start = world.start;
     let target = args.target.unwrap_or(world.target);
-    let grid = config.navigator.grid;
-    for (what, p) in [
-        ("the start", world.start.position()),
-        ("the target", target),
-    ] {
-        let max = grid.origin + Vec2::new(grid.width as f64, grid.height as f64) * grid.cell_size;
-        if !(p.x >= grid.origin.x && p.y >= grid.origin.y && p.x < max.x && p.y < max.y) {
-            return Err(Fail(
-                exit::USAGE,
-                format!(
-                    "{what} ({}, {}) is outside the certainty grid ({}, {})..({}, {}) of \
-                     {}; enlarge [grid] (origin, width, height)",
-                    p.x,
-                    p.y,
-                    grid.origin.x,
-                    grid.origin.y,
-                    max.x,
-                    max.y,
-                    config_path.display()
-                ),
-            ));
-        }
-    }
+    check_in_grid(&config, config_path, "the start", world.start.position())?;
+    check_in_grid(&config, config_path, "the target", target)?;
+    let obstacles = world.world.obstacles().to_vec();
+    let beam_width = world.sonar.beam_width;
     let rig_config = RigConfig::for_config(
         &config,
         world.world,
@@ -362,40 +596,17 @@ fn run() -> Result<u8, Fail> {
             ),
         ));
     }
-
+    let rec = match &args.record {
+        Some(path) => Some(create_recorder(
+            path, &config, target, obstacles, beam_width,
+        )?),
+        None => None,
+    };
     let shutdown = Arc::new(AtomicBool::new(false));
-    for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
-        // A second signal while the first is being handled exits at once.
-        let registered = signal_hook::flag::register_conditional_shutdown(
-            sig,
-            i32::from(exit::INTERRUPTED),
-            shutdown.clone(),
-        )
-        .and_then(|_| signal_hook::flag::register(sig, shutdown.clone()));
-        if let Err(e) = registered {
-            return Err(Fail(
-                exit::SAFETY_STOP,
-                format!("cannot install the signal handlers: {e}"),
-            ));
-        }
-    }
-
-    if let Some(interval) = SdNotify::watchdog_interval() {
-        config.looping.watchdog_interval = interval;
-    }
-    let verbose = args.verbose;
-    let quiet = args.quiet;
-    let mut robot = build_robot(&rig, &config, target)
-        .map_err(|e| Fail(exit::SAFETY_STOP, format!("building the robot: {e}")))?
-        .with_shutdown_flag(shutdown.clone())
-        .with_log(move |e: &Event| {
-            if verbose || (!quiet && e.is_notable()) {
-                let _ = writeln!(std::io::stderr(), "{e}");
-            }
-        });
-    if let Some(n) = SdNotify::from_env() {
-        robot = robot.with_watchdog(n);
-    }
+    install_signals(&shutdown)?;
+    let robot = build_robot(&rig, &config, target)
+        .map_err(|e| Fail(exit::SAFETY_STOP, format!("building the robot: {e}")))?;
+    let mut robot = decorate(robot, &shutdown, args, rec.as_ref());
 
     let t_max = args.t_max.unwrap_or(SIM_T_MAX);
     let wall = Instant::now();
@@ -410,12 +621,21 @@ fn run() -> Result<u8, Fail> {
                 break Err(e.to_string());
             }
         }
-        if rig.collision().is_some() {
+        if let Some(c) = rig.collision() {
             collided = true;
-            break robot
+            let halted = robot
                 .halt(StopReason::Requested)
                 .map(|()| StopReason::Requested)
                 .map_err(|e| e.to_string());
+            if let Some(r) = rec.as_ref()
+                && let Some(r) = r.borrow_mut().as_mut()
+            {
+                r.record_outcome(&Outcome::Collided {
+                    time: c.time,
+                    position: c.position,
+                });
+            }
+            break halted;
         }
         if rig.time() >= t_max {
             break robot
@@ -483,12 +703,13 @@ fn run() -> Result<u8, Fail> {
             "WARNING: still energised"
         }
     );
+    drop(robot);
+    let code = if collided {
+        exit::COLLIDED
+    } else {
+        exit_code(&status)
+    };
+    let code = report_recording(&mut out, args.record.as_deref(), rec.as_ref(), code);
     let _ = out.flush();
-    Ok(match (status, collided) {
-        (_, true) => exit::COLLIDED,
-        (Ok(StopReason::Arrived), _) => exit::ARRIVED,
-        (Ok(StopReason::TimeLimit), _) => exit::TIME_LIMIT,
-        (Ok(StopReason::Shutdown), _) => exit::INTERRUPTED,
-        (Ok(_), _) | (Err(_), _) => exit::SAFETY_STOP,
-    })
+    Ok(code)
 }
