@@ -1,0 +1,291 @@
+//! `vff.Scenario`: an immutable, validated scenario and the simulation setup built from it.
+
+use std::fs;
+use std::path::{Path, PathBuf};
+
+use pyo3::exceptions::{PyTypeError, PyValueError};
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyMapping, PyTuple};
+use vff_core::scenario::{Scenario, builtin_names};
+use vff_core::sim::Setup;
+
+use crate::convert::{table, table_to_dict, to_toml};
+use crate::errors::{guard, map_error, os_error, scenario_error, scenario_error_at};
+
+/// A scenario: robot, target, world and every parameter, validated.
+///
+/// Immutable: `with_overrides` returns a new scenario. Construction runs every check the
+/// `vff check` command runs (schema, types, ranges, start and target clear of obstacles),
+/// so a `Scenario` that exists can run. Picklable (the TOML text travels), so it can be sent
+/// to worker processes; a ROS map named by `world.map` is loaded again where it is unpickled.
+#[pyclass(name = "Scenario", module = "vff._native", frozen)]
+pub struct PyScenario {
+    /// The scenario data.
+    pub(crate) inner: Scenario,
+    /// The setup built from it (world, configs), shared by every run.
+    pub(crate) setup: Setup,
+    /// The name when the scenario has no `name` key: the file's stem or the built-in's name.
+    fallback_name: String,
+    /// The folder a `world.map` written in the file is relative to.
+    base: PathBuf,
+    /// `world.map` as the file wrote it (a map set by an override is relative to the cwd).
+    file_map: Option<String>,
+}
+
+impl PyScenario {
+    /// Validate `inner` (loading its map, if any) and build its setup.
+    fn build(
+        py: Python<'_>,
+        inner: Scenario,
+        fallback_name: String,
+        base: PathBuf,
+        file_map: Option<String>,
+    ) -> PyResult<Self> {
+        let map = match inner.world.map.as_deref() {
+            None => None,
+            Some(m) => {
+                let path = if file_map.as_deref() == Some(m) {
+                    base.join(m)
+                } else {
+                    PathBuf::from(m)
+                };
+                Some(vff::rosmap::load_ros_map(&path).map_err(|e| map_error(py, &e))?)
+            }
+        };
+        let setup = inner
+            .to_setup_with_map(map.as_ref())
+            .map_err(|e| scenario_error(py, &e))?;
+        Ok(Self {
+            inner,
+            setup,
+            fallback_name,
+            base,
+            file_map,
+        })
+    }
+
+    /// Parse `text` (named `file` in messages) and build it.
+    fn parse(
+        py: Python<'_>,
+        text: &str,
+        file: &str,
+        fallback_name: String,
+        base: PathBuf,
+    ) -> PyResult<Self> {
+        let inner = Scenario::from_toml_str(text, file).map_err(|e| scenario_error(py, &e))?;
+        let file_map = inner.world.map.clone();
+        Self::build(py, inner, fallback_name, base, file_map)
+    }
+
+    /// The scenario's name: its `name` key, else the file's stem or the built-in's name.
+    pub(crate) fn display_name(&self) -> String {
+        match self.inner.name.as_deref() {
+            Some(n) if !n.trim().is_empty() => n.trim().to_owned(),
+            _ => self.fallback_name.clone(),
+        }
+    }
+
+    fn toml_text(&self, py: Python<'_>) -> PyResult<String> {
+        self.inner
+            .to_toml_string()
+            .map_err(|e| scenario_error(py, &e))
+    }
+}
+
+/// The stem of a file label (`dir/mine.toml` -> `mine`), or the label itself.
+fn stem_of(label: &str) -> String {
+    Path::new(label)
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .filter(|s| !s.is_empty())
+        .unwrap_or_else(|| label.to_owned())
+}
+
+#[pymethods]
+impl PyScenario {
+    /// The built-in scenario `name` (see `vff.list_scenarios()`).
+    #[staticmethod]
+    fn builtin(py: Python<'_>, name: &str) -> PyResult<Self> {
+        guard(|| {
+            let Some(text) = vff_core::scenario::builtin(name) else {
+                let names: Vec<&str> = builtin_names().collect();
+                return Err(PyValueError::new_err(format!(
+                    "no built-in scenario `{name}`; the built-ins are: {}",
+                    names.join(", ")
+                )));
+            };
+            Self::parse(
+                py,
+                text,
+                &format!("{name}.toml"),
+                name.to_owned(),
+                PathBuf::new(),
+            )
+        })
+    }
+
+    /// Read the scenario file at `path` (str or os.PathLike). A `world.map` it names is
+    /// resolved relative to the file's folder.
+    #[staticmethod]
+    fn from_toml(py: Python<'_>, path: PathBuf) -> PyResult<Self> {
+        guard(|| {
+            let bytes = fs::read(&path).map_err(|e| os_error(&path, &e))?;
+            let label = path.display().to_string();
+            let text = String::from_utf8(bytes).map_err(|e| {
+                scenario_error_at(
+                    py,
+                    &label,
+                    "",
+                    format!(
+                        "not UTF-8 text (invalid byte at offset {})",
+                        e.utf8_error().valid_up_to()
+                    ),
+                )
+            })?;
+            let base = path.parent().map(Path::to_path_buf).unwrap_or_default();
+            let base = std::path::absolute(&base).unwrap_or(base);
+            Self::parse(py, &text, &label, stem_of(&label), base)
+        })
+    }
+
+    /// Parse scenario TOML `text`; `name` is the file name error messages use. A
+    /// `world.map` is resolved relative to the current directory.
+    #[staticmethod]
+    #[pyo3(signature = (text, name = "<string>"))]
+    fn from_toml_str(py: Python<'_>, text: &str, name: &str) -> PyResult<Self> {
+        guard(|| Self::parse(py, text, name, stem_of(name), PathBuf::new()))
+    }
+
+    /// Build a scenario from a dict shaped like the TOML file (`{"target": {"position":
+    /// [1.0, 2.0]}, ...}`), as `to_dict()` returns. Errors name the key path; their
+    /// line and column refer to the TOML text of the dict (`to_toml()`), file `<dict>`.
+    /// A `world.map` is resolved relative to the current directory.
+    #[staticmethod]
+    fn from_dict(py: Python<'_>, d: &Bound<'_, PyAny>) -> PyResult<Self> {
+        guard(|| {
+            let map = d.cast::<PyMapping>().map_err(|_| {
+                PyTypeError::new_err(format!(
+                    "from_dict expects a mapping (dict), got `{}`",
+                    d.get_type()
+                        .name()
+                        .map_or_else(|_| "?".to_owned(), |n| n.to_string())
+                ))
+            })?;
+            let t = table(map, "")?;
+            let text = toml::to_string(&t).map_err(|e| {
+                PyValueError::new_err(format!("the dict cannot be written as TOML: {e}"))
+            })?;
+            Self::parse(py, &text, "<dict>", "<dict>".to_owned(), PathBuf::new())
+        })
+    }
+
+    /// A new scenario with `overrides` applied in order: `{"controller.k1": 7.0,
+    /// "sim.mode": "continuous", "world.obstacles[0].radius": 0.3}`. Keys are dotted TOML
+    /// key paths; values are bool, int, float, str, lists and dicts of them. An unknown key
+    /// raises `ScenarioError` whose message suggests the nearest key. A `world.map` set
+    /// here is resolved relative to the current directory (as `vff run --set` does).
+    fn with_overrides(&self, py: Python<'_>, overrides: &Bound<'_, PyAny>) -> PyResult<Self> {
+        guard(|| {
+            let map = overrides.cast::<PyMapping>().map_err(|_| {
+                PyTypeError::new_err(
+                    "with_overrides expects a mapping of dotted key paths to values, e.g. \
+                     {\"controller.k1\": 7.0}",
+                )
+            })?;
+            let mut inner = self.inner.clone();
+            for item in map.items()?.iter() {
+                let (key, value): (Bound<'_, PyAny>, Bound<'_, PyAny>) = item.extract()?;
+                let key: String = key.extract().map_err(|_| {
+                    PyTypeError::new_err(format!(
+                        "override keys must be str key paths like \"controller.k1\", got {}",
+                        key.repr()
+                            .map_or_else(|_| "?".to_owned(), |r| r.to_string())
+                    ))
+                })?;
+                let text = to_toml(&value, &key)?.to_string();
+                inner
+                    .set_override(&key, &text)
+                    .map_err(|e| scenario_error(py, &e))?;
+            }
+            Self::build(
+                py,
+                inner,
+                self.fallback_name.clone(),
+                self.base.clone(),
+                self.file_map.clone(),
+            )
+        })
+    }
+
+    /// The scenario as a dict shaped like the TOML file (only the keys that are set).
+    fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        guard(|| {
+            let t = toml::Table::try_from(&self.inner).map_err(|e| {
+                PyValueError::new_err(format!("the scenario cannot be converted: {e}"))
+            })?;
+            table_to_dict(py, &t)
+        })
+    }
+
+    /// The scenario as TOML text; `from_toml_str` of it gives an equal scenario.
+    fn to_toml(&self, py: Python<'_>) -> PyResult<String> {
+        guard(|| self.toml_text(py))
+    }
+
+    /// The scenario's name: its `name` key, else the file's stem or the built-in's name.
+    #[getter]
+    fn name(&self) -> String {
+        self.display_name()
+    }
+
+    /// The file name messages use: the path, `NAME.toml` for a built-in, `<string>`,
+    /// `<dict>`.
+    #[getter]
+    fn file(&self) -> String {
+        self.inner.file_name().to_owned()
+    }
+
+    fn __eq__(&self, other: &Bound<'_, PyAny>) -> bool {
+        other
+            .cast::<PyScenario>()
+            .is_ok_and(|o| o.get().inner == self.inner)
+    }
+
+    /// Scenarios compare by value and are not hashable (like dicts).
+    #[classattr]
+    const __hash__: Option<Py<PyAny>> = None;
+
+    fn __repr__(&self) -> String {
+        format!("Scenario({:?})", self.display_name())
+    }
+
+    fn __reduce__<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyTuple>> {
+        guard(|| {
+            let restore = py.get_type::<PyScenario>().getattr("_restore")?;
+            let args = (
+                self.toml_text(py)?,
+                self.inner.file_name().to_owned(),
+                self.fallback_name.clone(),
+                self.base.clone(),
+                self.file_map.clone(),
+            );
+            PyTuple::new(py, [restore, args.into_pyobject(py)?.into_any()])
+        })
+    }
+
+    /// Rebuild a pickled scenario (see `__reduce__`).
+    #[staticmethod]
+    fn _restore(
+        py: Python<'_>,
+        text: &str,
+        file: &str,
+        fallback_name: String,
+        base: PathBuf,
+        file_map: Option<String>,
+    ) -> PyResult<Self> {
+        guard(|| {
+            let inner = Scenario::from_toml_str(text, file).map_err(|e| scenario_error(py, &e))?;
+            Self::build(py, inner, fallback_name, base, file_map)
+        })
+    }
+}

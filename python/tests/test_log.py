@@ -1,0 +1,133 @@
+"""vff.read_log: a recorded run reads back as the run's own arrays."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+import vff
+
+
+@pytest.fixture(scope="module")
+def recorded(
+    tmp_path_factory: pytest.TempPathFactory,
+) -> tuple[vff.RunResult, dict[str, pd.DataFrame], Path]:
+    path = tmp_path_factory.mktemp("log") / "fig2b.mcap"
+    res = vff.run(vff.Scenario.builtin("paper-fig2b"), record=path)
+    return res, vff.read_log(path), path
+
+
+def test_every_topic_is_a_frame(
+    recorded: tuple[vff.RunResult, dict[str, pd.DataFrame], Path],
+) -> None:
+    _, log, _ = recorded
+    assert set(log) >= {
+        "/tf",
+        "/robot/pose",
+        "/robot/path",
+        "/grid",
+        "/sonar",
+        "/forces",
+        "/world",
+        "/events",
+    }
+    for topic, df in log.items():
+        assert {"log_time", "t"} <= set(df.columns), topic
+        assert df["log_time"].is_monotonic_increasing, topic
+    assert log["/grid"].attrs["schema"] == "foxglove.Grid"
+    assert log["/grid"].attrs["metadata"]["log_format"].startswith("vff-run-log/")
+
+
+def test_poses_equal_the_trajectory(
+    recorded: tuple[vff.RunResult, dict[str, pd.DataFrame], Path],
+) -> None:
+    res, log, _ = recorded
+    pose = log["/robot/pose"]
+    assert len(pose) == len(res.t)
+    np.testing.assert_allclose(pose["t"], res.t, rtol=0, atol=1e-9)
+    np.testing.assert_array_equal(pose["x"], res.x)
+    np.testing.assert_array_equal(pose["y"], res.y)
+    np.testing.assert_allclose(pose["theta"], res.theta, rtol=0, atol=1e-12)
+
+
+def test_the_last_grid_equals_the_final_grid(
+    recorded: tuple[vff.RunResult, dict[str, pd.DataFrame], Path],
+) -> None:
+    res, log, _ = recorded
+    last = log["/grid"].iloc[-1]
+    assert last["data"].dtype == np.uint8
+    assert last["data"].shape == res.grid.shape == (last["height"], last["width"])
+    np.testing.assert_array_equal(last["data"], res.grid)
+    xmin, xmax, ymin, ymax = res.grid_extent
+    assert last["origin_x"] == pytest.approx(xmin) and last["origin_y"] == pytest.approx(ymin)
+    assert last["origin_x"] + last["width"] * last["cell_size"] == pytest.approx(xmax)
+
+
+def test_sonar_scans_hold_every_reading(
+    recorded: tuple[vff.RunResult, dict[str, pd.DataFrame], Path],
+) -> None:
+    res, log, _ = recorded
+    sonar = log["/sonar"]
+    fresh = sonar[sonar["intensity"].isin([0.0, 1.0])]
+    assert len(fresh) == len(res.readings)
+    assert (fresh["echo"] == (fresh["intensity"] == 1.0)).all()
+    echoes = fresh[fresh["echo"]]
+    expected = res.readings[res.readings["range"].notna()]
+    assert len(echoes) == len(expected)
+    # The same ranges and bearings at each time (a ring's rays may be ordered differently).
+    for t in expected["t"].unique():
+        group = expected[expected["t"] == t]
+        got = echoes[np.isclose(echoes["t"], t, atol=1e-9)]
+        np.testing.assert_allclose(np.sort(got["range"]), np.sort(group["range"]), atol=1e-6)
+        np.testing.assert_allclose(
+            np.sort(np.mod(got["bearing"], 2 * np.pi)),
+            np.sort(np.mod(group["bearing"], 2 * np.pi)),
+            atol=1e-5,
+        )
+
+
+def test_events_and_forces(recorded: tuple[vff.RunResult, dict[str, pd.DataFrame], Path]) -> None:
+    res, log, _ = recorded
+    events = log["/events"]
+    assert events["message"].iloc[0].startswith("start")
+    assert events["message"].iloc[-1].startswith("arrival")
+    assert events["level"].iloc[-1] == 2
+    forces = log["/forces"]
+    index = np.searchsorted(res.t, forces["t"].to_numpy() - 1e-9)
+    np.testing.assert_allclose(res.t[index], forces["t"], atol=1e-9)  # at sample times
+    assert forces["t"].iloc[-1] == pytest.approx(res.t[-1])
+    attraction = np.hypot(forces["attractive_x"], forces["attractive_y"])
+    moving = res.v[index] > 0
+    assert moving.any()
+    np.testing.assert_allclose(attraction[moving], 1.0, atol=1e-9)  # Fct = 1
+    np.testing.assert_allclose(
+        forces["resultant_x"], forces["repulsive_x"] + forces["attractive_x"], atol=1e-12
+    )
+    path = log["/robot/path"]["poses"].iloc[-1]
+    assert path.shape[1] == 3
+    assert path[-1, 0] == pytest.approx(res.x[-1], abs=1e-6)
+
+
+def test_a_truncated_log_reads_what_it_holds(
+    recorded: tuple[vff.RunResult, dict[str, pd.DataFrame], Path], tmp_path: Path
+) -> None:
+    res, _, path = recorded
+    data = path.read_bytes()
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(data[: len(data) // 2])
+    with pytest.warns(RuntimeWarning, match="ends early"):
+        log = vff.read_log(cut)
+    # The start was flushed before the run: at least that survives.
+    assert log["/events"]["message"].iloc[0].startswith("start")
+    assert len(log.get("/robot/pose", [])) < len(res.t)
+
+
+def test_a_file_that_is_not_mcap_is_an_error(tmp_path: Path) -> None:
+    bad = tmp_path / "notes.mcap"
+    bad.write_text("not a log")
+    with pytest.raises(vff.VffError, match="notes.mcap"):
+        vff.read_log(bad)
+    with pytest.raises(FileNotFoundError):
+        vff.read_log(tmp_path / "missing.mcap")

@@ -1,0 +1,303 @@
+"""Reading a run log (MCAP, as written by ``vff.run(sc, record=path)``) into DataFrames.
+
+The log's messages are Foxglove well-known schemas encoded as JSON (see the Rust module
+``vff_core::record``). :func:`read_log` turns each topic into one DataFrame with the log
+time and the fields worth analysing, flattened:
+
+========================  =================================================================
+topic                     columns
+========================  =================================================================
+``/robot/pose``           ``log_time, t, x, y, theta``
+``/tf``                   ``log_time, t, parent, child, x, y, theta``
+``/robot/path``           ``log_time, t, poses`` (an ``(n, 3)`` array of x, y, theta)
+``/sonar``                ``log_time, t, x, y, bearing, range, intensity, echo``, one row
+                          per reading (a ring's scan is split into its rays)
+``/grid``                 ``log_time, t, width, height, cell_size, origin_x, origin_y, data``
+                          (``data``: a ``(height, width)`` uint8 array, row 0 = lowest y)
+``/events``               ``log_time, t, level, message``
+``/forces``               ``log_time, t, repulsive_x, repulsive_y, attractive_x,
+                          attractive_y, resultant_x, resultant_y``
+other topics              ``log_time, t, message`` (the decoded JSON)
+========================  =================================================================
+
+Times are seconds. ``theta`` and ``bearing`` are yaw angles in radians from the
+quaternions. A sonar ``range`` beyond the sensor's maximum range means no echo (``echo``
+is then ``False``); ``intensity`` is 1 for a fresh reading, 0 for no echo, and the
+extrapolated weight for a reading re-published at the end of a scan cycle.
+
+Each DataFrame's ``attrs`` holds ``schema`` (the schema name) and ``metadata`` (the
+``vff`` metadata record: versions, settings and the scenario text when recorded).
+"""
+
+from __future__ import annotations
+
+import base64
+import json
+import math
+import os
+import warnings
+from collections.abc import Callable, Mapping
+from typing import Any, BinaryIO
+
+import numpy as np
+import pandas as pd
+
+__all__ = ["read_log"]
+
+Json = dict[str, Any]
+
+
+def _stamp(msg: Mapping[str, Any], log_time: float) -> float:
+    ts = msg.get("timestamp")
+    if isinstance(ts, Mapping) and "sec" in ts and "nsec" in ts:
+        return float(ts["sec"]) + 1e-9 * float(ts["nsec"])
+    return log_time
+
+
+def _num(v: Any) -> float:
+    """A JSON number as a float (``null``, written for NaN and infinities, as NaN)."""
+    return float(v) if isinstance(v, (int, float)) else math.nan
+
+
+def _yaw(q: Mapping[str, Any]) -> float:
+    """Yaw (rad) of a quaternion ``{x, y, z, w}``."""
+    x, y, z, w = (_num(q.get(k, 0.0)) for k in ("x", "y", "z", "w"))
+    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+
+
+def _pose(p: Mapping[str, Any]) -> tuple[float, float, float]:
+    pos = p.get("position", {})
+    return _num(pos.get("x")), _num(pos.get("y")), _yaw(p.get("orientation", {}))
+
+
+def _pose_row(msg: Json, t: float, meta: Json) -> Json:
+    x, y, th = _pose(msg.get("pose", {}))
+    return {"t": t, "x": x, "y": y, "theta": th}
+
+
+def _tf_row(msg: Json, t: float, meta: Json) -> Json:
+    tr = msg.get("translation", {})
+    return {
+        "t": t,
+        "parent": str(msg.get("parent_frame_id", "")),
+        "child": str(msg.get("child_frame_id", "")),
+        "x": _num(tr.get("x")),
+        "y": _num(tr.get("y")),
+        "theta": _yaw(msg.get("rotation", {})),
+    }
+
+
+def _path_row(msg: Json, t: float, meta: Json) -> Json:
+    poses = [_pose(p) for p in msg.get("poses", [])]
+    return {"t": t, "poses": np.array(poses, dtype=float).reshape(-1, 3)}
+
+
+def _sonar_rows(msg: Json, t: float, meta: Json) -> list[Json]:
+    """One row per reading in a ``LaserScan``.
+
+    Two shapes occur. A single reading (the rotating sonar, a reading re-published as
+    extrapolated, the ideal sensor's ray) is a fan symmetric about the scan pose's yaw, the
+    beam's bearing, every ray carrying the same range. A whole firing of a ring or ideal
+    sensor is one scan from ``start_angle`` to ``end_angle`` about the robot's pose, ray
+    ``k`` at ``start + k (end - start) / (n - 1)``: one reading per ray.
+    """
+    x, y, yaw = _pose(msg.get("pose", {}))
+    ranges = [_num(r) for r in msg.get("ranges", [])]
+    intensities = [_num(i) for i in msg.get("intensities", [])]
+    intensities += [math.nan] * (len(ranges) - len(intensities))
+    start = _num(msg.get("start_angle", 0.0))
+    end = _num(msg.get("end_angle", 0.0))
+    max_range = meta.get("sensor.max_range")
+    limit = float(max_range) if max_range is not None else math.inf
+
+    def row(bearing: float, rng: float, intensity: float) -> Json:
+        return {
+            "t": t,
+            "x": x,
+            "y": y,
+            "bearing": math.atan2(math.sin(bearing), math.cos(bearing)),
+            "range": rng,
+            "intensity": intensity,
+            "echo": bool(rng <= limit),
+        }
+
+    if not ranges:
+        return []
+    if len(ranges) == 1 or abs(start + end) < 1e-6:
+        # A fan across one beam: the sonar cannot tell where in its cone the echo came from.
+        mid = len(ranges) // 2
+        return [row(yaw, ranges[mid], intensities[0])]
+    step = (end - start) / (len(ranges) - 1)
+    return [row(yaw + start + k * step, r, i) for k, (r, i) in enumerate(zip(ranges, intensities))]
+
+
+def _grid_row(msg: Json, t: float, meta: Json) -> Json:
+    width = int(msg.get("column_count", 0))
+    row_stride = int(msg.get("row_stride", width))
+    cell_stride = int(msg.get("cell_stride", 1))
+    fields = msg.get("fields", [])
+    offset = int(fields[0].get("offset", 0)) if fields else 0
+    raw = np.frombuffer(base64.b64decode(msg.get("data", "")), dtype=np.uint8)
+    height = len(raw) // row_stride if row_stride > 0 else 0
+    rows = raw[: height * row_stride].reshape(height, row_stride)
+    data = rows[:, offset : offset + width * cell_stride : cell_stride][:, :width].copy()
+    cell = msg.get("cell_size", {})
+    ox, oy, _ = _pose(msg.get("pose", {}))
+    return {
+        "t": t,
+        "width": width,
+        "height": height,
+        "cell_size": _num(cell.get("x")),
+        "origin_x": ox,
+        "origin_y": oy,
+        "data": data,
+    }
+
+
+def _events_row(msg: Json, t: float, meta: Json) -> Json:
+    return {"t": t, "level": int(msg.get("level", 0)), "message": str(msg.get("message", ""))}
+
+
+_FORCE_KEYS = tuple(
+    f"{part}_{axis}" for part in ("repulsive", "attractive", "resultant") for axis in ("x", "y")
+)
+
+
+def _forces_row(msg: Json, t: float, meta: Json) -> Json:
+    row: Json = {"t": t, **{k: math.nan for k in _FORCE_KEYS}}
+    for entity in msg.get("entities", []):
+        for kv in entity.get("metadata", []):
+            key = kv.get("key")
+            if key in row and key != "t":
+                try:
+                    row[key] = float(kv.get("value"))
+                except (TypeError, ValueError):
+                    pass
+    return row
+
+
+def _raw_row(msg: Json, t: float, meta: Json) -> Json:
+    return {"t": t, "message": msg}
+
+
+Decoder = Callable[[Json, float, Json], list[Json]]
+
+
+def _one(f: Callable[[Json, float, Json], Json]) -> Decoder:
+    return lambda msg, t, meta: [f(msg, t, meta)]
+
+
+_DECODERS: dict[str, Decoder] = {
+    "/robot/pose": _one(_pose_row),
+    "/tf": _one(_tf_row),
+    "/robot/path": _one(_path_row),
+    "/sonar": _sonar_rows,
+    "/grid": _one(_grid_row),
+    "/events": _one(_events_row),
+    "/forces": _one(_forces_row),
+}
+
+
+Message = tuple[Any, Any, Any]  # (schema or None, channel, message) as mcap yields them
+
+
+def _linear_scan(f: BinaryIO, fspath: str) -> tuple[list[Message], Json]:
+    """Every message and the ``vff`` metadata of a file without a usable summary or index
+    (a run that was killed), read record by record up to the first incomplete one."""
+    from mcap.records import Channel, Metadata, Schema
+    from mcap.records import Message as McapMessage
+    from mcap.stream_reader import StreamReader
+
+    schemas: dict[int, Any] = {}
+    channels: dict[int, Any] = {}
+    out: list[Message] = []
+    meta: Json = {}
+    f.seek(0)
+    try:
+        for rec in StreamReader(f, skip_magic=False).records:
+            if isinstance(rec, Schema):
+                schemas[rec.id] = rec
+            elif isinstance(rec, Channel):
+                channels[rec.id] = rec
+            elif isinstance(rec, McapMessage):
+                ch = channels.get(rec.channel_id)
+                if ch is not None:
+                    out.append((schemas.get(ch.schema_id), ch, rec))
+            elif isinstance(rec, Metadata) and rec.name == "vff" and not meta:
+                meta = dict(rec.metadata)
+    except Exception as e:  # mcap raises several types at a truncated or damaged record
+        warnings.warn(
+            f"{fspath}: the run log ends early or is damaged ({type(e).__name__}: {e}); "
+            f"read the {len(out)} messages before that point",
+            RuntimeWarning,
+            stacklevel=3,
+        )
+    return out, meta
+
+
+def _read_messages(f: BinaryIO, fspath: str) -> tuple[list[Message], Json]:
+    """Every message (file order) and the ``vff`` metadata record of an MCAP file: through
+    its summary and index when it has them, else by a linear scan."""
+    from mcap.exceptions import InvalidMagic, McapError
+    from mcap.reader import make_reader
+
+    from . import VffError
+
+    try:
+        reader = make_reader(f)
+    except (InvalidMagic, McapError) as e:
+        raise VffError(f"{fspath}: not an MCAP run log ({e})") from e
+    try:
+        meta: Json = {}
+        for record in reader.iter_metadata():
+            if record.name == "vff":
+                meta = dict(record.metadata)
+                break
+        messages = list(reader.iter_messages(log_time_order=False))
+    except Exception:  # no usable summary (a killed run): scan the records instead
+        return _linear_scan(f, fspath)
+    return messages, meta
+
+
+def read_log(path: str | os.PathLike[str]) -> dict[str, pd.DataFrame]:
+    """Read a run log into one DataFrame per topic (see the module docs for the columns).
+
+    Raises ``FileNotFoundError`` when the file does not exist and :class:`vff.VffError`
+    when it is not an MCAP file. A log cut short (a killed run) is read up to its last
+    complete chunk, with a ``RuntimeWarning``.
+    """
+    from . import VffError
+
+    fspath = os.fspath(path)
+    rows: dict[str, list[Json]] = {}
+    schemas: dict[str, str] = {}
+    with open(fspath, "rb") as f:
+        messages, meta = _read_messages(f, fspath)
+        for schema, channel, message in messages:
+            topic = str(channel.topic)
+            if topic not in schemas:
+                schemas[topic] = str(schema.name) if schema is not None else ""
+            log_time = message.log_time * 1e-9
+            if channel.message_encoding != "json":
+                rows.setdefault(topic, []).append(
+                    {"log_time": log_time, "t": log_time, "message": bytes(message.data)}
+                )
+                continue
+            try:
+                msg = json.loads(message.data)
+            except ValueError as e:
+                raise VffError(
+                    f"{fspath}: a {topic} message at {log_time:.9f} s is not valid JSON ({e})"
+                ) from e
+            decode = _DECODERS.get(topic, _one(_raw_row))
+            t = _stamp(msg, log_time) if isinstance(msg, dict) else log_time
+            bodies = decode(msg, t, meta) if isinstance(msg, dict) else [{"t": t, "message": msg}]
+            rows.setdefault(topic, []).extend({"log_time": log_time, **b} for b in bodies)
+    out: dict[str, pd.DataFrame] = {}
+    for topic, items in rows.items():
+        df = pd.DataFrame(items) if items else pd.DataFrame(columns=["log_time", "t"])
+        df = df.sort_values("log_time", kind="stable").reset_index(drop=True)
+        df.attrs["schema"] = schemas.get(topic, "")
+        df.attrs["metadata"] = dict(meta)
+        out[topic] = df
+    return out

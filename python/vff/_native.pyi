@@ -1,0 +1,147 @@
+"""Type stubs of the native extension module ``vff._native`` (crates/vff-py).
+
+Units are SI: metres, seconds, radians.
+"""
+
+import os
+from collections.abc import Iterable, Mapping, Sequence
+from typing import Any, ClassVar, Union
+
+import numpy as np
+import numpy.typing as npt
+import pandas as pd
+
+__version__: str
+
+#: A TOML-representable Python value: what a scenario key can be set to (numpy scalars and
+#: arrays convert through their ``tolist()``).
+TomlValue = Union[
+    bool, int, float, str, np.generic, npt.NDArray[Any], Sequence[Any], Mapping[str, Any]
+]
+
+class VffError(Exception):
+    """Root of the exceptions vff raises of its own."""
+
+class ScenarioError(VffError):
+    """A scenario is invalid; ``str(e)`` is ``file:line:column: key = value: message``."""
+
+    #: Dotted key path, e.g. ``controller.k1`` or ``world.obstacles[2].radius`` (empty for
+    #: syntax errors).
+    key: str
+    #: The file name; ``NAME.toml`` for a built-in, ``--set`` for an override, ``<string>``
+    #: or the ``name`` given to ``from_toml_str``, ``<dict>`` for ``from_dict``.
+    file: str
+    #: 1-based line, if known.
+    line: int | None
+    #: 1-based column (characters), if known.
+    column: int | None
+    #: The value as written, if it was written.
+    value: str | None
+    #: What is wrong or what is allowed, e.g. ``expected a finite number >= 0``.
+    message: str
+
+class SimulationError(VffError):
+    """The integrator failed (non-finite state, step-size underflow)."""
+
+class RecordError(VffError):
+    """The MCAP run log could not be written."""
+
+    #: The log's path.
+    path: str
+
+class Scenario:
+    """A validated, immutable scenario: robot, target, world and every parameter."""
+
+    __hash__: ClassVar[None]  # type: ignore[assignment]
+
+    @staticmethod
+    def builtin(name: str) -> Scenario:
+        """The built-in scenario ``name`` (see :func:`list_scenarios`); ValueError if unknown."""
+    @staticmethod
+    def from_toml(path: str | os.PathLike[str]) -> Scenario:
+        """Read a scenario file; ``world.map`` resolves relative to the file's folder."""
+    @staticmethod
+    def from_toml_str(text: str, name: str = "<string>") -> Scenario:
+        """Parse scenario TOML ``text``; ``name`` is the file name in error messages."""
+    @staticmethod
+    def from_dict(d: Mapping[str, Any]) -> Scenario:
+        """Build a scenario from a dict shaped like the TOML file (see :meth:`to_dict`)."""
+    def with_overrides(self, overrides: Mapping[str, TomlValue]) -> Scenario:
+        """A new scenario with dotted-key overrides applied in order."""
+    def to_dict(self) -> dict[str, Any]:
+        """The scenario as a dict shaped like the TOML file (only the keys that are set)."""
+    def to_toml(self) -> str:
+        """The scenario as TOML text."""
+    @property
+    def name(self) -> str:
+        """Its ``name`` key, else the file's stem or the built-in's name."""
+    @property
+    def file(self) -> str:
+        """The file name messages use (the path, ``NAME.toml``, ``<string>``, ``<dict>``)."""
+    def __eq__(self, other: object) -> bool: ...
+    def __reduce__(self) -> tuple[Any, ...]: ...
+
+class RunResult:
+    """The result of one run. Array attributes are fresh numpy copies."""
+
+    @property
+    def outcome(self) -> str:
+        """``"reached"``, ``"collided"``, ``"timeout"`` or ``"stuck"``."""
+    @property
+    def outcome_time(self) -> float:
+        """When the outcome was decided, s."""
+    @property
+    def t(self) -> npt.NDArray[np.float64]:
+        """Sample times, s."""
+    @property
+    def x(self) -> npt.NDArray[np.float64]:
+        """x position, m."""
+    @property
+    def y(self) -> npt.NDArray[np.float64]:
+        """y position, m."""
+    @property
+    def theta(self) -> npt.NDArray[np.float64]:
+        """Heading, rad in (-pi, pi]."""
+    @property
+    def v(self) -> npt.NDArray[np.float64]:
+        """Commanded speed, m/s."""
+    @property
+    def omega(self) -> npt.NDArray[np.float64]:
+        """Commanded turn rate, rad/s."""
+    @property
+    def clearance(self) -> npt.NDArray[np.float64]:
+        """Clearance of the robot's disc to the nearest obstacle, m (inf when none)."""
+    @property
+    def readings(self) -> pd.DataFrame:
+        """Readings: ``t, angle, bearing, range`` (NaN: no echo), ``fresh, x, y, theta``."""
+    @property
+    def grid(self) -> npt.NDArray[np.uint8]:
+        """Final certainty grid, shape (height, width), row 0 at the lowest y."""
+    @property
+    def grid_extent(self) -> tuple[float, float, float, float]:
+        """``(xmin, xmax, ymin, ymax)`` of the grid, m."""
+    @property
+    def metrics(self) -> dict[str, float]:
+        """The metrics, with the ``vff`` command's names."""
+    @property
+    def stats(self) -> dict[str, int]:
+        """Integrator statistics: ``nfev``, ``naccept``, ``nreject``."""
+    @property
+    def scenario(self) -> Scenario:
+        """The scenario that ran."""
+    def sample(self, times: npt.ArrayLike) -> npt.NDArray[np.float64]:
+        """Poses ``[x, y, theta]`` at ``times`` from the dense output, shape (n, 3)."""
+    def to_pandas(self) -> pd.DataFrame:
+        """The trajectory: ``t, x, y, theta, v, omega, clearance``."""
+
+def run(sc: Scenario, record: str | os.PathLike[str] | None = None) -> RunResult:
+    """Run ``sc``; with ``record``, write its MCAP log to that path."""
+
+def run_many(scenarios: Iterable[Scenario], threads: int | None = None) -> list[RunResult]:
+    """Run all ``scenarios`` on Rust threads (None: one per core); input order kept."""
+
+def list_scenarios() -> list[str]:
+    """The built-in scenarios' names."""
+
+def _bench_run(sc: Scenario, n: int) -> float:
+    """Run ``sc`` ``n`` times in Rust without building results; total wall time, s."""
