@@ -14,7 +14,7 @@ use clap::{Args, Parser, Subcommand};
 use vff_core::metrics::{Outcome, Sample};
 use vff_core::navigator::Navigator;
 use vff_core::record::{RecordError, RecordOptions, Recorder, summarize};
-use vff_core::scenario::{Scenario, builtin, builtin_names};
+use vff_core::scenario::{BUILTIN_GROUPS, Scenario, builtin, builtin_group, builtin_names};
 use vff_core::sim::{Observer, ReadingRecord, SimError, run as simulate};
 
 use crate::error::{CliError, EXIT_CODES_HELP, Exit};
@@ -122,8 +122,9 @@ pub struct RunArgs {
     /// Scenario files (TOML). With none and no --builtin, runs the built-in paper-fig2b.
     #[arg(value_name = "FILE", conflicts_with = "builtin")]
     pub files: Vec<PathBuf>,
-    /// Run a built-in scenario (repeatable; see `vff list`).
-    #[arg(long, value_name = "NAME", value_parser = PossibleValuesParser::new(builtin_names()))]
+    /// Run a built-in scenario, or a group of them such as `quadrants` (repeatable; see
+    /// `vff list`).
+    #[arg(long, value_name = "NAME", value_parser = PossibleValuesParser::new(run_names()))]
     pub builtin: Vec<String>,
     /// Override a scenario key, e.g. `controller.k1=5` or `world.obstacles[0].radius=0.2`
     /// (repeatable; applied in order, to every scenario).
@@ -235,6 +236,13 @@ fn out(text: &str) {
     let _ = so.flush();
 }
 
+/// The names `vff run --builtin` takes: every built-in scenario and every group.
+fn run_names() -> Vec<&'static str> {
+    builtin_names()
+        .chain(BUILTIN_GROUPS.iter().map(|(n, _)| *n))
+        .collect()
+}
+
 fn cmd_list() -> Exit {
     let mut rows = Vec::new();
     let mut worst = Exit::Success;
@@ -244,6 +252,9 @@ fn cmd_list() -> Exit {
             Some(Err(e)) => worst = worst.max(report(&CliError::from(e))),
             None => {}
         }
+    }
+    for (group, members) in BUILTIN_GROUPS {
+        rows.push((group, format!("group: {}", members.join(", "))));
     }
     let width = rows.iter().map(|(n, _)| n.len()).max().unwrap_or(0);
     let mut text = String::new();
@@ -300,7 +311,12 @@ enum LogPlan {
 
 fn cmd_run(args: &RunArgs) -> Exit {
     let mut inputs: Vec<Input<'_>> = args.files.iter().map(|p| Input::File(p)).collect();
-    inputs.extend(args.builtin.iter().map(|n| Input::Builtin(n)));
+    for name in &args.builtin {
+        match builtin_group(name) {
+            Some(members) => inputs.extend(members.iter().map(|m| Input::Builtin(m))),
+            None => inputs.push(Input::Builtin(name)),
+        }
+    }
     let main_job = inputs.is_empty();
     if main_job {
         inputs.push(Input::Builtin(DEFAULT_SCENARIO));

@@ -81,6 +81,34 @@ fn list_shows_the_builtins_with_descriptions() {
 }
 
 #[test]
+fn the_quadrants_group_runs_all_four_quadrant_scenarios() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = vff(dir.path(), &["list"]);
+    assert!(
+        stdout(&o)
+            .lines()
+            .any(|l| l.starts_with("quadrants ") && l.contains("quadrant-sw"))
+    );
+    let o = vff(
+        dir.path(),
+        &["run", "--builtin", "quadrants", "--json", "--out", "q"],
+    );
+    assert_eq!(code(&o), 0, "{}", stderr(&o));
+    let names: Vec<String> = stdout(&o)
+        .lines()
+        .map(|l| {
+            let v: Value = serde_json::from_str(l).unwrap();
+            assert_eq!(v["outcome"], "reached", "{l}");
+            v["scenario"].as_str().unwrap().to_owned()
+        })
+        .collect();
+    assert_eq!(
+        names,
+        ["quadrant-ne", "quadrant-nw", "quadrant-sw", "quadrant-se"]
+    );
+}
+
+#[test]
 fn run_builtin_fig1_as_json_reaches_and_writes_its_files() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("res");

@@ -1282,6 +1282,22 @@ pub fn builtin_names() -> impl Iterator<Item = &'static str> {
     BUILTINS.iter().map(|(n, _)| *n)
 }
 
+/// Named groups of built-in scenarios, run together: `quadrants` is the four quadrant
+/// scenarios (a scenario has one target, so "targets in each of the four quadrants" is four
+/// files).
+pub const BUILTIN_GROUPS: &[(&str, &[&str])] = &[(
+    "quadrants",
+    &["quadrant-ne", "quadrant-nw", "quadrant-sw", "quadrant-se"],
+)];
+
+/// The built-in scenarios of group `name`, if it is one.
+pub fn builtin_group(name: &str) -> Option<&'static [&'static str]> {
+    BUILTIN_GROUPS
+        .iter()
+        .find(|(n, _)| *n == name)
+        .map(|(_, members)| *members)
+}
+
 // ---------------------------------------------------------------------------------------------
 // Scenario API
 // ---------------------------------------------------------------------------------------------
@@ -2313,6 +2329,16 @@ mod tests {
     }
 
     const MIN: &str = "[target]\nposition = [2.0, 0.0]\n";
+
+    #[test]
+    fn builtin_groups_name_existing_scenarios() {
+        let members = builtin_group("quadrants").unwrap();
+        assert_eq!(members.len(), 4);
+        for m in members {
+            assert!(builtin(m).is_some(), "{m}");
+        }
+        assert!(builtin_group("paper-fig1").is_none());
+    }
 
     #[test]
     fn every_builtin_parses_and_builds_a_setup() {
