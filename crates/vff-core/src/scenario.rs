@@ -270,7 +270,8 @@ pub struct ScheduleSection {
     /// `targeted_span` in degrees.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub targeted_span_deg: Option<f64>,
-    /// Reading-table direction slots. Default 10.
+    /// Reading-table direction slots. Default 10 for the rotating sonar, `sensor.count` for a
+    /// ring or the ideal sensor.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub directions: Option<i64>,
     /// Weight of a slot not refreshed this cycle. Default 0.5.
@@ -1824,8 +1825,14 @@ impl Scenario {
             settle_time: q.settle_time.unwrap_or(qd.settle_time),
         };
         let rd = ReadingConfig::default();
+        // A ring or the ideal sensor reads `count` fixed bearings: one table slot each, unless
+        // the file says otherwise.
+        let default_directions = match sensor {
+            SensorKind::Ring { count } | SensorKind::Ideal { count } => count,
+            SensorKind::Rotating => rd.directions,
+        };
         let readings = ReadingConfig {
-            directions: self.usize_of("schedule.directions", q.directions, rd.directions)?,
+            directions: self.usize_of("schedule.directions", q.directions, default_directions)?,
             extrapolated_weight: q.extrapolated_weight.unwrap_or(rd.extrapolated_weight),
             max_age: q.max_age.or(rd.max_age),
         };
@@ -2329,6 +2336,32 @@ mod tests {
     }
 
     const MIN: &str = "[target]\nposition = [2.0, 0.0]\n";
+
+    #[test]
+    fn ring_and_ideal_sensors_get_one_table_slot_per_bearing() {
+        let text = "[target]\nposition = [2, 0]\n[sensor]\nkind = \"ring\"\ncount = 24\n";
+        let setup = Scenario::from_toml_str(text, "t.toml")
+            .unwrap()
+            .to_setup()
+            .unwrap();
+        assert_eq!(setup.navigator.readings.directions, 24);
+        let text =
+            "[target]\nposition = [2, 0]\n[sensor]\nkind = \"ideal\"\n[schedule]\ndirections = 8\n";
+        let setup = Scenario::from_toml_str(text, "t.toml")
+            .unwrap()
+            .to_setup()
+            .unwrap();
+        assert_eq!(
+            setup.navigator.readings.directions, 8,
+            "an explicit value wins"
+        );
+        let text = "[target]\nposition = [2, 0]\n";
+        let setup = Scenario::from_toml_str(text, "t.toml")
+            .unwrap()
+            .to_setup()
+            .unwrap();
+        assert_eq!(setup.navigator.readings.directions, 10);
+    }
 
     #[test]
     fn builtin_groups_name_existing_scenarios() {
