@@ -1690,49 +1690,16 @@ fn base64(s: &mut Vec<u8>, data: &[u8]) {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::grid::GridConfig;
-    use crate::navigator::NavigatorConfig;
-    use crate::sim::{NoObserver, RobotConfig, RunResult, SimConfig, run};
-    use crate::sonar::SonarModel;
+    use crate::sim::{NoObserver, RunResult, run};
     use crate::world::{Motion, Shape, World};
     use serde_json::Value;
     use std::io::Cursor;
 
     fn setup(world: World, sensor: SensorKind) -> Setup {
-        let mut navigator = NavigatorConfig {
-            grid: GridConfig {
-                width: 80,
-                height: 80,
-                origin: Vec2::new(-4.0, -4.0),
-                ..GridConfig::default()
-            },
-            ..NavigatorConfig::default()
-        };
-        navigator.vff.fcr = 0.003;
-        navigator.controller.v_max = 0.15;
-        Setup {
-            world,
-            robot: RobotConfig {
-                start: Pose2::new(0.0, 0.0, 0.0),
-                radius: 0.1,
-            },
-            target: Vec2::new(-1.0, 1.0),
-            navigator,
-            sensor,
-            sonar: SonarModel::default(),
-            sim: SimConfig {
-                t_max: 60.0,
-                ..SimConfig::default()
-            },
-        }
+        crate::sim::tests::setup(world, sensor, crate::sim::SimMode::Sampled)
     }
 
-    fn post() -> World {
-        World::new(vec![Obstacle::fixed(
-            Shape::circle(Vec2::new(-0.5, 0.5), 0.15).unwrap(),
-        )])
-        .unwrap()
-    }
+    use crate::sim::tests::post;
 
     fn ideal() -> Setup {
         setup(post(), SensorKind::Ideal { count: 12 })

@@ -866,13 +866,15 @@ impl Sim<'_> {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use crate::grid::GridConfig;
     use crate::world::{Motion, Obstacle, Shape};
     use alloc::vec;
 
-    fn setup(world: World, sensor: SensorKind, mode: SimMode) -> Setup {
+    /// The test fixture shared with the recorder's tests: start (0, 0, 0), target (-1, 1),
+    /// robot radius 0.1 m, an 8 m x 8 m grid, Fcr 0.003, v_max 0.15 m/s.
+    pub(crate) fn setup(world: World, sensor: SensorKind, mode: SimMode) -> Setup {
         let mut navigator = NavigatorConfig {
             grid: GridConfig {
                 width: 80,
@@ -902,7 +904,8 @@ mod tests {
         }
     }
 
-    fn post() -> World {
+    /// A post of radius 0.15 m at (-0.5, 0.5), on the line from the start to the target.
+    pub(crate) fn post() -> World {
         World::new(vec![Obstacle::fixed(
             Shape::circle(Vec2::new(-0.5, 0.5), 0.15).unwrap(),
         )])
