@@ -85,23 +85,34 @@
 //! - Call [`Recorder::finish`]: it writes the last grid and path, the summary and the index,
 //!   and reports any write error met during the run (an [`Observer`] cannot return errors, so
 //!   the first one is kept and recording stops; the run itself goes on unchanged).
-//! - A recorder dropped without `finish` still has the mcap writer try to close the file
-//!   (errors ignored). A process that is killed part way leaves a file without a summary:
+//! - A recorder dropped without `finish` still closes the file (errors ignored). A process
+//!   that is killed part way leaves a file without a summary:
 //!   every completed chunk in it is readable, and [`summarize`] reads it by scanning the
 //!   records and stopping cleanly at the first incomplete one. Smaller
 //!   [`RecordOptions::chunk_size`] loses less; [`Recorder::flush`] closes the current chunk.
 //! - Recording never changes a run: the recorder only reads what the simulator hands it.
+//! - By default the log is written on a thread of the recorder's own
+//!   ([`RecordOptions::background`]): the observer calls only copy what the log needs into a
+//!   bounded queue, so a slow disk or a compressing chunk never stalls the simulator or the
+//!   robot loop. The bytes written are the same as with `background: false`. A write error
+//!   on that thread shows in [`Recorder::error`] once its batch has been handed over, and
+//!   always in [`Recorder::flush`] and [`Recorder::finish`]. Dropping the recorder waits
+//!   for the writer thread to close the log.
 
 use alloc::borrow::ToOwned;
+use alloc::boxed::Box;
 use alloc::collections::BTreeMap;
 use alloc::format;
 use alloc::string::{String, ToString};
 use alloc::vec;
 use alloc::vec::Vec;
 use core::fmt;
+use core::sync::atomic::{AtomicU32, Ordering};
 use std::fs::File;
 use std::io::{self, BufWriter, Seek, Write};
 use std::path::{Path, PathBuf};
+use std::sync::{Arc, Mutex, mpsc};
+use std::thread;
 
 use mcap::records::{MessageHeader, Metadata};
 use mcap::{McapError, WriteOptions, Writer};
@@ -274,7 +285,8 @@ pub enum Compression {
     /// Uncompressed chunks.
     None,
     /// zstd at level 1 (its fastest; on these logs also no larger than the default level),
-    /// single-threaded so recording costs one core at most.
+    /// without zstd's own worker threads, so recording costs one core at most (the
+    /// recorder's writer thread, see [`RecordOptions::background`]).
     #[default]
     Zstd,
 }
@@ -283,10 +295,12 @@ pub enum Compression {
 ///
 /// The periods are simulated time between two messages of a topic; `0` writes at every
 /// control update. A topic that skips samples still gets the last sample at the end of the
-/// run. The defaults keep the cost of recording `paper-fig2b` near a fifth of the run's
-/// own cost (the mcap writer costs about 4 400 instructions per message, compression
-/// included, whatever its size): `/robot/pose` and the sonar scans at every update,
-/// `/tf` at 10 Hz (Foxglove interpolates between transforms), the force arrows at 4 Hz.
+/// run. The defaults: `/robot/pose` and the sonar scans at every update, `/tf` at 10 Hz
+/// (Foxglove interpolates between transforms), the force arrows at 4 Hz, the grid at 1 Hz
+/// and on change at most at 2 Hz, the path at 1 Hz. Each message costs the mcap writer a
+/// few thousand instructions whatever its size (zstd included), and the simulator is so fast
+/// that recording `paper-fig2b` at these rates costs more than simulating it; see the README
+/// for the figures.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RecordOptions {
     /// `/robot/pose` is written at least this far apart, s (>= 0). Default 0: every control
@@ -320,6 +334,12 @@ pub struct RecordOptions {
     /// The scenario's text (TOML), stored in the metadata under `scenario` so the run can be
     /// repeated from its log. Default none.
     pub scenario_toml: Option<String>,
+    /// Write the log on a thread of its own (default `true`): the simulator or the robot loop
+    /// only copies what the log needs (the sample, the reading, the forces, the grid when it
+    /// is due) and goes on, while the writer thread builds the JSON messages, compresses the
+    /// chunks and does the file I/O. `false` does all of it on the caller's thread, inside
+    /// the observer calls. Both write the same bytes.
+    pub background: bool,
 }
 
 impl Default for RecordOptions {
@@ -337,6 +357,7 @@ impl Default for RecordOptions {
             sonar_fan_rays: 9,
             force_scale: None,
             scenario_toml: None,
+            background: true,
         }
     }
 }
@@ -517,11 +538,51 @@ struct SlotReading {
     cycle: u64,
 }
 
-/// Records a run into an MCAP log; see the [module docs](self) for what goes in.
-///
-/// Implements [`Observer`], so `sim::run(&setup, &mut recorder)` records a run. Call
-/// [`Recorder::finish`] afterwards.
-pub struct Recorder<W: Write + Seek> {
+/// A grid to write: the cells at a time, with the geometry they were taken with.
+#[derive(Debug, Clone)]
+struct GridFrame {
+    /// Time of the message, s.
+    t: f64,
+    meta: GridMeta,
+    cells: Vec<u8>,
+}
+
+/// What the front of a [`Recorder`] hands its writer: a copy of everything the log needs
+/// from one observer call, so the writer never looks at the navigator.
+#[derive(Debug, Clone)]
+enum Item {
+    /// A trajectory sample with the turret angle and the forces after it, and the grid if it
+    /// is due now.
+    Sample {
+        sample: Sample,
+        turret: f64,
+        forces: Forces,
+        grid: Option<Box<GridFrame>>,
+    },
+    /// A fresh reading.
+    Reading(ReadingRecord),
+    /// A reading-table slot used extrapolated in the scan cycle that ended at `t`.
+    Extrapolated {
+        t: f64,
+        reading: ReadingRecord,
+        weight: f64,
+    },
+    /// The outcome, with the last grid if it changed after it was last written.
+    Outcome {
+        outcome: Outcome,
+        grid: Option<Box<GridFrame>>,
+    },
+    /// An `/events` message.
+    Log {
+        t: f64,
+        level: LogLevel,
+        message: String,
+    },
+}
+
+/// Builds the messages and writes them with the mcap writer: the back of a [`Recorder`],
+/// on the writer thread or inline.
+struct Encoder<W: Write + Seek> {
     writer: Writer<W>,
     ch: ChannelIds,
     sequence: u32,
@@ -531,11 +592,6 @@ pub struct Recorder<W: Write + Seek> {
     force_scale: f64,
     /// Reused JSON text buffer.
     buf: Vec<u8>,
-    grid: Vec<u8>,
-    grid_meta: Option<GridMeta>,
-    grid_time: f64,
-    grid_dirty: bool,
-    grid_written: Option<f64>,
     path: Vec<Pose2>,
     path_written: Option<f64>,
     world_written: f64,
@@ -550,20 +606,92 @@ pub struct Recorder<W: Write + Seek> {
     batch: Vec<ReadingRecord>,
     /// Reused (range, intensity) per ray of a ring scan.
     ring: Vec<(f64, f64)>,
-    slots: Vec<Option<SlotReading>>,
-    cycle: u64,
-    extrapolated_weight: f64,
     outcome_seen: bool,
     t_last: f64,
     error: Option<RecordError>,
 }
 
+/// What the writer thread is told.
+enum Command {
+    /// Items to write, in order.
+    Items(Vec<Item>),
+    /// Write the items so far, close the chunk, flush the writer, and answer.
+    Flush(mpsc::SyncSender<Result<(), RecordError>>),
+    /// The run is over: write the end (with the last grid when the run had no outcome), the
+    /// summary and the index, and return the writer.
+    Finish(Option<Box<GridFrame>>),
+}
+
+/// What the writer thread reports as it goes.
+#[derive(Debug, Default)]
+struct Shared {
+    /// Messages written so far.
+    messages: AtomicU32,
+    /// A copy of the first write error, once there is one.
+    error: Mutex<Option<RecordError>>,
+}
+
+/// The writer thread of a [`Recorder`] and the items not yet sent to it.
+struct Background<W> {
+    tx: Option<mpsc::SyncSender<Command>>,
+    handle: Option<thread::JoinHandle<Result<W, RecordError>>>,
+    shared: Arc<Shared>,
+    pending: Vec<Item>,
+    /// Time of the first pending item, s.
+    pending_since: f64,
+}
+
+/// Where a [`Recorder`]'s items go.
+enum Sink<W: Write + Seek> {
+    Inline(Box<Encoder<W>>),
+    Thread(Background<W>),
+    /// After `finish`.
+    Done,
+}
+
+/// The grid as last seen, and when it was last written.
+#[derive(Debug, Default)]
+struct GridTrack {
+    cells: Vec<u8>,
+    meta: Option<GridMeta>,
+    /// When the cells last changed, s.
+    time: f64,
+    dirty: bool,
+    written: Option<f64>,
+}
+
+/// Records a run into an MCAP log; see the [module docs](self) for what goes in.
+///
+/// Implements [`Observer`], so `sim::run(&setup, &mut recorder)` records a run. Call
+/// [`Recorder::finish`] afterwards.
+///
+/// By default ([`RecordOptions::background`]) the messages are built, compressed and
+/// written on a thread of the recorder's own: an observer call only copies the sample or
+/// reading (and the grid when it is due) into a queue, so recording barely slows the run
+/// or the robot loop, and a slow disk never stalls it. The queue is bounded: a writer that
+/// falls far behind makes the observer calls wait rather than eat memory.
+pub struct Recorder<W: Write + Seek> {
+    sink: Sink<W>,
+    grid: GridTrack,
+    grid_period: f64,
+    grid_min_period: f64,
+    slots: Vec<Option<SlotReading>>,
+    cycle: u64,
+    extrapolated_weight: f64,
+    outcome_seen: bool,
+    /// The first write error seen by this side (a copy of the writer thread's).
+    error: Option<RecordError>,
+}
+
 impl<W: Write + Seek> fmt::Debug for Recorder<W> {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let mode = match self.sink {
+            Sink::Inline(_) => "inline",
+            Sink::Thread(_) => "background",
+            Sink::Done => "finished",
+        };
         f.debug_struct("Recorder")
-            .field("options", &self.opts)
-            .field("messages", &self.sequence)
-            .field("t_last", &self.t_last)
+            .field("mode", &mode)
             .field("error", &self.error)
             .finish_non_exhaustive()
     }
@@ -598,17 +726,396 @@ impl Recorder<BufWriter<File>> {
     }
 }
 
-impl<W: Write + Seek> Recorder<W> {
+/// Items queued on the caller's side before they go to the writer thread in one batch ...
+const BATCH_ITEMS: usize = 256;
+/// ... or once the oldest queued item is this old (simulated or loop time), s, so a robot's
+/// log lags its loop by at most about this much.
+const BATCH_AGE: f64 = 0.5;
+/// Batches the writer thread may fall behind before the observer calls wait for it.
+const QUEUE_BATCHES: usize = 16;
+
+impl<W: Write + Seek + Send + 'static> Recorder<W> {
     /// Start recording into `writer`: writes the header, the schemas and channels, the
     /// metadata, the `start` event, the scene and (for the ring and ideal sensors) the static
-    /// `robot -> sonar` transform, then flushes.
+    /// `robot -> sonar` transform, flushes, and then (with [`RecordOptions::background`])
+    /// starts the writer thread.
     pub fn new(
         writer: W,
         scene: impl Into<RecordScene>,
         options: RecordOptions,
     ) -> Result<Self, RecordError> {
+        let background = options.background;
+        let grid_period = options.grid_period;
+        let grid_min_period = options.grid_min_period;
+        let encoder = Encoder::new(writer, scene.into(), options)?;
+        let sink = if background {
+            let shared = Arc::new(Shared::default());
+            shared.messages.store(encoder.sequence, Ordering::Relaxed);
+            let (tx, rx) = mpsc::sync_channel(QUEUE_BATCHES);
+            let theirs = Arc::clone(&shared);
+            let handle = thread::Builder::new()
+                .name("vff-record".to_owned())
+                .spawn(move || serve(encoder, &rx, &theirs))
+                .map_err(|e| {
+                    RecordError::Write(McapError::Io(io::Error::new(
+                        e.kind(),
+                        format!("cannot start the log writer thread: {e}"),
+                    )))
+                })?;
+            Sink::Thread(Background {
+                tx: Some(tx),
+                handle: Some(handle),
+                shared,
+                pending: Vec::with_capacity(BATCH_ITEMS),
+                pending_since: 0.0,
+            })
+        } else {
+            Sink::Inline(Box::new(encoder))
+        };
+        Ok(Self {
+            sink,
+            grid: GridTrack::default(),
+            grid_period,
+            grid_min_period,
+            slots: Vec::new(),
+            cycle: 0,
+            extrapolated_weight: 0.5,
+            outcome_seen: false,
+            error: None,
+        })
+    }
+
+    /// The first write error met so far (recording stopped there), if any. With the writer
+    /// thread, an error shows here once the batch it happened in has been handed over (at
+    /// most about half a second of run time later) or after [`Recorder::flush`];
+    /// [`Recorder::finish`] always reports it.
+    pub fn error(&self) -> Option<&RecordError> {
+        match &self.sink {
+            Sink::Inline(e) => e.error.as_ref(),
+            Sink::Thread(_) | Sink::Done => self.error.as_ref(),
+        }
+    }
+
+    /// Messages written so far (with the writer thread: those it has written, not those still
+    /// queued).
+    pub fn message_count(&self) -> u32 {
+        match &self.sink {
+            Sink::Inline(e) => e.sequence,
+            Sink::Thread(b) => b.shared.messages.load(Ordering::Relaxed),
+            Sink::Done => 0,
+        }
+    }
+
+    /// Write everything recorded so far, close the current chunk and flush the writer, so it
+    /// all survives a crash (a robot may call this every few seconds). With the writer thread
+    /// this waits until the thread has done so.
+    /// After a write error, returns that error again (recording stays stopped).
+    pub fn flush(&mut self) -> Result<(), RecordError> {
+        match &mut self.sink {
+            Sink::Inline(e) => e.flush(),
+            Sink::Thread(b) => {
+                b.send(&mut self.error);
+                if let Some(e) = &self.error {
+                    return Err(copy_error(e));
+                }
+                let (reply, answer) = mpsc::sync_channel(1);
+                let sent =
+                    b.tx.as_ref()
+                        .is_some_and(|tx| tx.send(Command::Flush(reply)).is_ok());
+                let result = if sent {
+                    answer.recv().unwrap_or_else(|_| Err(writer_gone()))
+                } else {
+                    Err(writer_gone())
+                };
+                if let Err(e) = &result {
+                    let _ = self.error.get_or_insert_with(|| copy_error(e));
+                }
+                result
+            }
+            Sink::Done => Ok(()),
+        }
+    }
+
+    /// Add an `/events` message at time `t` (s), e.g. a sensor fault.
+    pub fn log(&mut self, t: f64, level: LogLevel, message: &str) {
+        self.push(
+            t,
+            Item::Log {
+                t,
+                level,
+                message: message.to_owned(),
+            },
+        );
+    }
+
+    /// Write the final grid and path, the summary and the index, and hand back the writer
+    /// (with the writer thread: wait for it to write everything queued, then end it).
+    /// Returns the first write error of the run, if any. If the run had no outcome
+    /// (cancelled or failed), a warning event says so.
+    pub fn finish(mut self) -> Result<W, RecordError> {
+        let grid = if self.outcome_seen {
+            None
+        } else {
+            self.final_grid()
+        };
+        match core::mem::replace(&mut self.sink, Sink::Done) {
+            Sink::Inline(e) => e.finish(grid.as_deref()),
+            Sink::Thread(mut b) => {
+                b.send(&mut self.error);
+                let sent =
+                    b.tx.take()
+                        .is_some_and(|tx| tx.send(Command::Finish(grid)).is_ok());
+                let joined = b.handle.take().map(thread::JoinHandle::join);
+                match joined {
+                    Some(Ok(result)) => result,
+                    Some(Err(_)) => Err(RecordError::Write(McapError::Io(io::Error::other(
+                        "the log writer thread panicked",
+                    )))),
+                    None => Err(writer_gone()),
+                }
+                .and_then(|w| if sent { Ok(w) } else { Err(writer_gone()) })
+            }
+            Sink::Done => Err(writer_gone()),
+        }
+    }
+
+    /// Record one trajectory sample with the navigator's state after it.
+    pub fn record_sample(&mut self, sample: &Sample, nav: &Navigator) {
+        let grid = self.grid_due(sample.t, nav.grid());
+        self.push(
+            sample.t,
+            Item::Sample {
+                sample: *sample,
+                turret: nav.turret_angle(),
+                forces: *nav.forces(),
+                grid,
+            },
+        );
+    }
+
+    /// Record one sonar reading with the navigator's state after it.
+    ///
+    /// The rotating sonar's reading is written at once, as its own scan. The ring and ideal
+    /// sensors fire all `count` directions at one time from one pose: their readings are
+    /// collected and written as one scan over the ring when the last one is in (or when
+    /// anything else is recorded first).
+    pub fn record_reading(&mut self, reading: &ReadingRecord, nav: &Navigator) {
+        let t = reading.t;
+        self.push(t, Item::Reading(*reading));
+        let table = nav.readings();
+        self.extrapolated_weight = table.config().extrapolated_weight;
+        if self.slots.len() != table.directions() {
+            self.slots = vec![None; table.directions()];
+        }
+        let index = table.slot_index(reading.bearing);
+        if let Some(slot) = self.slots.get_mut(index) {
+            *slot = Some(SlotReading {
+                reading: *reading,
+                cycle: self.cycle,
+            });
+        }
+        let (cycle, _) = nav.cycle();
+        if cycle != self.cycle {
+            // The cycle just completed: every slot whose echo was not refreshed in it was
+            // used extrapolated.
+            let done = self.cycle;
+            for i in 0..self.slots.len() {
+                let Some(Some(old)) = self.slots.get(i).copied() else {
+                    continue;
+                };
+                let still_there = table.slot(i).is_some_and(|s| s.time == old.reading.t);
+                if old.cycle < done && still_there && old.reading.range.is_some() {
+                    let weight = self.extrapolated_weight;
+                    self.push(
+                        t,
+                        Item::Extrapolated {
+                            t,
+                            reading: old.reading,
+                            weight,
+                        },
+                    );
+                }
+            }
+            self.cycle = cycle;
+        }
+    }
+
+    /// Record the run's outcome: its event, the final grid and the final path.
+    pub fn record_outcome(&mut self, outcome: &Outcome) {
+        let grid = self.final_grid();
+        self.push(
+            outcome.time(),
+            Item::Outcome {
+                outcome: *outcome,
+                grid,
+            },
+        );
+        self.outcome_seen = true;
+    }
+
+    /// Hand `item` (at time `t`, s) to the encoder, or queue it for the writer thread.
+    fn push(&mut self, t: f64, item: Item) {
+        match &mut self.sink {
+            Sink::Inline(e) => e.apply(item),
+            Sink::Thread(b) => {
+                if b.pending.is_empty() {
+                    b.pending_since = t;
+                }
+                b.pending.push(item);
+                if b.pending.len() >= BATCH_ITEMS || t - b.pending_since >= BATCH_AGE {
+                    b.send(&mut self.error);
+                }
+            }
+            Sink::Done => {}
+        }
+    }
+
+    /// Track the grid; a copy of it if `/grid` is due at `t` (every `grid_period`, and when
+    /// it changed but at most every `grid_min_period`).
+    fn grid_due(&mut self, t: f64, grid: &CertaintyGrid) -> Option<Box<GridFrame>> {
+        let track = &mut self.grid;
+        let cells = grid.cells();
+        if track.meta.is_none() || track.cells.len() != cells.len() {
+            track.meta = Some(GridMeta {
+                width: grid.width(),
+                cell_size: grid.cell_size(),
+                origin: grid.origin(),
+            });
+            track.cells.clear();
+            track.cells.extend_from_slice(cells);
+            track.dirty = true;
+            track.time = t;
+        } else if track.cells.as_slice() != cells {
+            track.cells.copy_from_slice(cells);
+            track.dirty = true;
+            track.time = t;
+        }
+        let due = match track.written {
+            None => true,
+            Some(tw) => {
+                let since = t - tw + TIME_SLACK;
+                since >= self.grid_period || (track.dirty && since >= self.grid_min_period)
+            }
+        };
+        if due { self.take_grid(t) } else { None }
+    }
+
+    /// The grid as last seen, if it changed after it was last written, stamped with the
+    /// time it last changed.
+    fn final_grid(&mut self) -> Option<Box<GridFrame>> {
+        if self.grid.dirty {
+            let t = self.grid.time;
+            self.take_grid(t)
+        } else {
+            None
+        }
+    }
+
+    /// The grid as a frame at `t` (s), now written.
+    fn take_grid(&mut self, t: f64) -> Option<Box<GridFrame>> {
+        let track = &mut self.grid;
+        let meta = track.meta?;
+        track.written = Some(t);
+        track.dirty = false;
+        Some(Box::new(GridFrame {
+            t,
+            meta,
+            cells: track.cells.clone(),
+        }))
+    }
+}
+
+impl<W: Write + Seek> Drop for Recorder<W> {
+    /// A recorder dropped without [`Recorder::finish`] still closes its log: the writer
+    /// thread writes what was queued and the end, and the drop waits for it.
+    fn drop(&mut self) {
+        if let Sink::Thread(b) = &mut self.sink {
+            let mut ignored = None;
+            b.send(&mut ignored);
+            drop(b.tx.take());
+            if let Some(handle) = b.handle.take() {
+                let _ = handle.join();
+            }
+        }
+    }
+}
+
+impl<W> Background<W> {
+    /// Send the pending items to the writer thread; pick up its first error into `error`.
+    fn send(&mut self, error: &mut Option<RecordError>) {
+        if !self.pending.is_empty() {
+            let items = core::mem::replace(&mut self.pending, Vec::with_capacity(BATCH_ITEMS));
+            let sent = self
+                .tx
+                .as_ref()
+                .is_some_and(|tx| tx.send(Command::Items(items)).is_ok());
+            if !sent && error.is_none() {
+                *error = Some(writer_gone());
+            }
+        }
+        if error.is_none()
+            && let Ok(mut theirs) = self.shared.error.lock()
+        {
+            *error = theirs.take();
+        }
+    }
+}
+
+/// The writer thread: encodes and writes every item it is sent, until told to finish (or
+/// until the recorder is dropped, when it finishes too).
+fn serve<W: Write + Seek>(
+    mut encoder: Encoder<W>,
+    rx: &mpsc::Receiver<Command>,
+    shared: &Shared,
+) -> Result<W, RecordError> {
+    let mut reported = false;
+    while let Ok(command) = rx.recv() {
+        match command {
+            Command::Items(items) => {
+                for item in items {
+                    encoder.apply(item);
+                }
+            }
+            Command::Flush(reply) => {
+                let _ = reply.send(encoder.flush());
+            }
+            Command::Finish(grid) => return encoder.finish(grid.as_deref()),
+        }
+        shared.messages.store(encoder.sequence, Ordering::Relaxed);
+        if !reported
+            && let Some(e) = &encoder.error
+            && let Ok(mut slot) = shared.error.lock()
+        {
+            *slot = Some(copy_error(e));
+            reported = true;
+        }
+    }
+    encoder.finish(None)
+}
+
+/// The error a recorder reports when its writer thread is gone.
+fn writer_gone() -> RecordError {
+    RecordError::Write(McapError::Io(io::Error::other(
+        "the log writer thread stopped",
+    )))
+}
+
+/// A copy of a write error (the original stays where it happened), as an I/O error of the
+/// same kind and text.
+fn copy_error(e: &RecordError) -> RecordError {
+    let io = match e {
+        RecordError::Write(McapError::Io(io)) => io::Error::new(io.kind(), io.to_string()),
+        RecordError::Write(other) => io::Error::other(other.to_string()),
+        RecordError::Create { source, .. } => io::Error::new(source.kind(), e.to_string()),
+        other => io::Error::other(other.to_string()),
+    };
+    RecordError::Write(McapError::Io(io))
+}
+
+impl<W: Write + Seek> Encoder<W> {
+    /// Start the log in `writer` (see [`Recorder::new`]).
+    fn new(writer: W, scene: RecordScene, options: RecordOptions) -> Result<Self, RecordError> {
         options.validate()?;
-        let scene = scene.into();
         scene.validate()?;
         let mut wo = WriteOptions::new()
             .chunk_size(Some(options.chunk_size))
@@ -627,7 +1134,7 @@ impl<W: Write + Seek> Recorder<W> {
         } else {
             1.0
         });
-        let mut rec = Self {
+        let mut enc = Self {
             writer,
             ch,
             sequence: 0,
@@ -636,11 +1143,6 @@ impl<W: Write + Seek> Recorder<W> {
             any_moving,
             force_scale,
             buf: Vec::with_capacity(4096),
-            grid: Vec::new(),
-            grid_meta: None,
-            grid_time: 0.0,
-            grid_dirty: false,
-            grid_written: None,
             path: Vec::new(),
             path_written: None,
             world_written: 0.0,
@@ -651,15 +1153,12 @@ impl<W: Write + Seek> Recorder<W> {
             last_forces: Forces::default(),
             batch: Vec::new(),
             ring: Vec::new(),
-            slots: Vec::new(),
-            cycle: 0,
-            extrapolated_weight: 0.5,
             outcome_seen: false,
             t_last: 0.0,
             error: None,
         };
-        let s = rec.scene.start;
-        let t = rec.scene.target;
+        let s = enc.scene.start;
+        let t = enc.scene.target;
         let msg = format!(
             "start: robot at ({}, {}) heading {} rad, target ({}, {}), sensor {}",
             s.x,
@@ -667,54 +1166,51 @@ impl<W: Write + Seek> Recorder<W> {
             s.theta,
             t.x,
             t.y,
-            rec.scene.sensor.name()
+            enc.scene.sensor.name()
         );
-        rec.log(0.0, LogLevel::Info, &msg);
-        rec.write_world(0.0);
-        if rec.scene.sensor != SensorKind::Rotating {
-            rec.write_tf(0.0, FRAME_ROBOT, FRAME_SONAR, Pose2::default());
+        enc.log(0.0, LogLevel::Info, &msg);
+        enc.write_world(0.0);
+        if enc.scene.sensor != SensorKind::Rotating {
+            enc.write_tf(0.0, FRAME_ROBOT, FRAME_SONAR, Pose2::default());
         }
-        if let Some(e) = rec.error.take() {
+        if let Some(e) = enc.error.take() {
             return Err(e);
         }
-        rec.writer.flush()?;
-        Ok(rec)
+        enc.writer.flush()?;
+        Ok(enc)
     }
 
-    /// The first write error met so far (recording stopped there), if any.
-    pub fn error(&self) -> Option<&RecordError> {
-        self.error.as_ref()
+    /// Encode and write one item.
+    fn apply(&mut self, item: Item) {
+        match item {
+            Item::Sample {
+                sample,
+                turret,
+                forces,
+                grid,
+            } => self.sample(&sample, turret, forces, grid.as_deref()),
+            Item::Reading(r) => self.reading(&r),
+            Item::Extrapolated { t, reading, weight } => self.write_scan(t, &reading, weight),
+            Item::Outcome { outcome, grid } => self.outcome(&outcome, grid.as_deref()),
+            Item::Log { t, level, message } => self.log(t, level, &message),
+        }
     }
 
-    /// Messages written so far.
-    pub fn message_count(&self) -> u32 {
-        self.sequence
-    }
-
-    /// Close the current chunk and flush the writer, so everything recorded so far survives
-    /// a crash (a robot may call this every few seconds).
-    /// After a write error, returns that error again (recording stays stopped).
-    pub fn flush(&mut self) -> Result<(), RecordError> {
+    /// See [`Recorder::flush`].
+    fn flush(&mut self) -> Result<(), RecordError> {
+        self.flush_batch();
         if let Some(e) = &self.error {
-            let kind = match e {
-                RecordError::Write(McapError::Io(io)) => io.kind(),
-                _ => io::ErrorKind::Other,
-            };
-            return Err(RecordError::Write(McapError::Io(io::Error::new(
-                kind,
-                e.to_string(),
-            ))));
+            return Err(copy_error(e));
         }
         if let Err(e) = self.writer.flush() {
-            let copy = io::Error::other(e.to_string());
             self.error = Some(RecordError::Write(e));
-            return Err(RecordError::Write(McapError::Io(copy)));
+            return Err(self.error.as_ref().map_or_else(writer_gone, copy_error));
         }
         Ok(())
     }
 
-    /// Add an `/events` message at time `t` (s), e.g. a sensor fault.
-    pub fn log(&mut self, t: f64, level: LogLevel, message: &str) {
+    /// An `/events` message.
+    fn log(&mut self, t: f64, level: LogLevel, message: &str) {
         let ns = nanos(t);
         let mut s = core::mem::take(&mut self.buf);
         s.clear();
@@ -729,10 +1225,8 @@ impl<W: Write + Seek> Recorder<W> {
         self.buf = s;
     }
 
-    /// Write the final grid and path, the summary and the index, and hand back the writer.
-    /// Returns the first write error of the run, if any. If the run had no outcome
-    /// (cancelled or failed), a warning event says so.
-    pub fn finish(mut self) -> Result<W, RecordError> {
+    /// See [`Recorder::finish`]; `grid` is the last grid if it changed after it was written.
+    fn finish(mut self, grid: Option<&GridFrame>) -> Result<W, RecordError> {
         if !self.outcome_seen {
             let t = self.t_last;
             self.log(
@@ -740,7 +1234,7 @@ impl<W: Write + Seek> Recorder<W> {
                 LogLevel::Warning,
                 "end: the run ended without an outcome (cancelled or failed)",
             );
-            self.write_final();
+            self.write_final(grid);
         }
         self.flush_batch();
         if let Some(e) = self.error.take() {
@@ -750,8 +1244,8 @@ impl<W: Write + Seek> Recorder<W> {
         Ok(self.writer.into_inner())
     }
 
-    /// Record one trajectory sample with the navigator's state after it.
-    pub fn record_sample(&mut self, sample: &Sample, nav: &Navigator) {
+    /// A trajectory sample, with the turret angle and forces after it and the grid if due.
+    fn sample(&mut self, sample: &Sample, turret: f64, forces: Forces, grid: Option<&GridFrame>) {
         let t = sample.t;
         self.flush_batch();
         self.t_last = self.t_last.max(t);
@@ -761,17 +1255,18 @@ impl<W: Write + Seek> Recorder<W> {
             self.tf_written = Some(t);
         }
         if self.last_sample.is_none() && self.scene.sensor == SensorKind::Rotating {
-            let turret = Pose2::new(0.0, 0.0, nav.turret_angle());
-            self.write_tf(t, FRAME_ROBOT, FRAME_SONAR, turret);
+            self.write_tf(t, FRAME_ROBOT, FRAME_SONAR, Pose2::new(0.0, 0.0, turret));
         }
         if due(self.pose_written, t, self.opts.pose_period) {
             self.write_pose(t, pose);
         }
-        self.last_forces = *nav.forces();
+        self.last_forces = forces;
         if due(self.forces_written, t, self.opts.forces_period) {
             self.write_forces(t, pose, self.last_forces);
         }
-        self.update_grid(t, nav.grid());
+        if let Some(g) = grid {
+            self.write_grid(g);
+        }
         self.last_sample = Some(*sample);
         self.extend_path(pose);
         if self
@@ -785,13 +1280,9 @@ impl<W: Write + Seek> Recorder<W> {
         }
     }
 
-    /// Record one sonar reading with the navigator's state after it.
-    ///
-    /// The rotating sonar's reading is written at once, as its own scan. The ring and ideal
-    /// sensors fire all `count` directions at one time from one pose: their readings are
-    /// collected and written as one scan over the ring when the last one is in (or when
-    /// anything else is recorded first).
-    pub fn record_reading(&mut self, reading: &ReadingRecord, nav: &Navigator) {
+    /// A fresh reading: the rotating sonar's as its own scan, the ring's and ideal sensor's
+    /// into the firing's batch.
+    fn reading(&mut self, reading: &ReadingRecord) {
         let t = reading.t;
         self.t_last = self.t_last.max(t);
         match self.scene.sensor {
@@ -818,39 +1309,10 @@ impl<W: Write + Seek> Recorder<W> {
                 }
             }
         }
-        let table = nav.readings();
-        self.extrapolated_weight = table.config().extrapolated_weight;
-        if self.slots.len() != table.directions() {
-            self.slots = vec![None; table.directions()];
-        }
-        let index = table.slot_index(reading.bearing);
-        if let Some(slot) = self.slots.get_mut(index) {
-            *slot = Some(SlotReading {
-                reading: *reading,
-                cycle: self.cycle,
-            });
-        }
-        let (cycle, _) = nav.cycle();
-        if cycle != self.cycle {
-            // The cycle just completed: every slot whose echo was not refreshed in it was
-            // used extrapolated.
-            let done = self.cycle;
-            for i in 0..self.slots.len() {
-                let Some(Some(old)) = self.slots.get(i).copied() else {
-                    continue;
-                };
-                let still_there = table.slot(i).is_some_and(|s| s.time == old.reading.t);
-                if old.cycle < done && still_there && old.reading.range.is_some() {
-                    let w = self.extrapolated_weight;
-                    self.write_scan(t, &old.reading, w);
-                }
-            }
-            self.cycle = cycle;
-        }
     }
 
-    /// Record the run's outcome: its event, the final grid and the final path.
-    pub fn record_outcome(&mut self, outcome: &Outcome) {
+    /// The outcome's event, then the end of every topic.
+    fn outcome(&mut self, outcome: &Outcome, grid: Option<&GridFrame>) {
         self.flush_batch();
         let t = outcome.time();
         let msg = match *outcome {
@@ -873,7 +1335,7 @@ impl<W: Write + Seek> Recorder<W> {
             Outcome::Stuck { .. } | Outcome::Timeout { .. } => LogLevel::Warning,
         };
         self.log(t, level, &msg);
-        self.write_final();
+        self.write_final(grid);
         self.outcome_seen = true;
     }
 
@@ -897,11 +1359,13 @@ impl<W: Write + Seek> Recorder<W> {
         }
     }
 
-    fn write_final(&mut self) {
+    /// The end of every topic: the last firing, the last grid (`grid`, if it changed after
+    /// it was last written), the last sample's transform, pose and forces, the path, and the
+    /// world if it moves.
+    fn write_final(&mut self, grid: Option<&GridFrame>) {
         self.flush_batch();
-        if self.grid_dirty {
-            let t = self.grid_time;
-            self.write_grid(t);
+        if let Some(g) = grid {
+            self.write_grid(g);
         }
         let t = self.t_last;
         if let Some(last) = self.last_sample {
@@ -999,41 +1463,9 @@ impl<W: Write + Seek> Recorder<W> {
         self.path_written = Some(t);
     }
 
-    fn update_grid(&mut self, t: f64, grid: &CertaintyGrid) {
-        let cells = grid.cells();
-        if self.grid_meta.is_none() || self.grid.len() != cells.len() {
-            self.grid_meta = Some(GridMeta {
-                width: grid.width(),
-                cell_size: grid.cell_size(),
-                origin: grid.origin(),
-            });
-            self.grid.clear();
-            self.grid.extend_from_slice(cells);
-            self.grid_dirty = true;
-            self.grid_time = t;
-        } else if self.grid.as_slice() != cells {
-            self.grid.copy_from_slice(cells);
-            self.grid_dirty = true;
-            self.grid_time = t;
-        }
-        let due = match self.grid_written {
-            None => true,
-            Some(tw) => {
-                let since = t - tw + TIME_SLACK;
-                since >= self.opts.grid_period
-                    || (self.grid_dirty && since >= self.opts.grid_min_period)
-            }
-        };
-        if due {
-            self.write_grid(t);
-        }
-    }
-
-    fn write_grid(&mut self, t: f64) {
-        let Some(meta) = self.grid_meta else {
-            return;
-        };
-        let ns = nanos(t);
+    fn write_grid(&mut self, g: &GridFrame) {
+        let meta = g.meta;
+        let ns = nanos(g.t);
         let mut s = core::mem::take(&mut self.buf);
         s.clear();
         s.push_str("{\"timestamp\":");
@@ -1051,12 +1483,10 @@ impl<W: Write + Seek> Recorder<W> {
         s.push_str(
             ",\"cell_stride\":1,\"fields\":[{\"name\":\"cv\",\"offset\":0,\"type\":1}],\"data\":\"",
         );
-        base64(&mut s, &self.grid);
+        base64(&mut s, &g.cells);
         s.push_str("\"}");
         self.emit(self.ch.grid, ns, &s);
         self.buf = s;
-        self.grid_written = Some(t);
-        self.grid_dirty = false;
     }
 
     fn write_scan(&mut self, t: f64, r: &ReadingRecord, intensity: f64) {
@@ -1274,7 +1704,7 @@ impl<W: Write + Seek> Recorder<W> {
     }
 }
 
-impl<W: Write + Seek> Observer for Recorder<W> {
+impl<W: Write + Seek + Send + 'static> Observer for Recorder<W> {
     fn on_sample(&mut self, sample: &Sample, navigator: &Navigator) {
         self.record_sample(sample, navigator);
     }
@@ -1397,33 +1827,58 @@ fn num(s: &mut Vec<u8>, v: f64) {
 /// drawn; `/robot/pose` and `/tf` keep full precision. Magnitudes beyond 2^53 * 1e-6 fall
 /// back to [`num`].
 fn fix(s: &mut Vec<u8>, v: f64) {
-    let scaled = libm::round(v * 1e6);
-    // NaN fails the comparison too.
+    let scaled = v * 1e6;
     if scaled.is_nan() || scaled.abs() >= 9.0e15 {
         num(s, v);
         return;
     }
-    let n = scaled as i64;
-    if n < 0 {
-        s.push(b'-');
-    }
+    // Round half away from zero. Below 2^53 the fraction of a float is exact, so this is
+    // `round` without its cost.
+    let whole = scaled as i64;
+    let frac = scaled - whole as f64;
+    let n = if frac >= 0.5 {
+        whole + 1
+    } else if frac <= -0.5 {
+        whole - 1
+    } else {
+        whole
+    };
+    // Digits from the right: at most 10 integer digits (|v| < 9e9), the point, 6 decimals
+    // and the sign.
+    let mut out = [0u8; 24];
+    let mut i = out.len();
+    let mut put = |byte: u8| {
+        i -= 1;
+        if let Some(slot) = out.get_mut(i) {
+            *slot = byte;
+        }
+    };
     let u = n.unsigned_abs();
-    int(s, u / 1_000_000);
-    let frac = (u % 1_000_000) as u32;
-    if frac != 0 {
-        let digits = [
-            frac / 100_000,
-            frac / 10_000 % 10,
-            frac / 1_000 % 10,
-            frac / 100 % 10,
-            frac / 10 % 10,
-            frac % 10,
-        ]
-        .map(|d| b'0' + d as u8);
-        let keep = 6 - digits.iter().rev().take_while(|&&d| d == b'0').count();
-        s.push(b'.');
-        s.extend_from_slice(digits.get(..keep).unwrap_or(&[]));
+    let mut decimals = u % 1_000_000;
+    let mut integer = u / 1_000_000;
+    if decimals != 0 {
+        let mut count = 6;
+        while decimals % 10 == 0 {
+            decimals /= 10;
+            count -= 1;
+        }
+        for _ in 0..count {
+            put(b'0' + (decimals % 10) as u8);
+            decimals /= 10;
+        }
+        put(b'.');
     }
+    loop {
+        put(b'0' + (integer % 10) as u8);
+        integer /= 10;
+        if integer == 0 {
+            break;
+        }
+    }
+    if n < 0 {
+        put(b'-');
+    }
+    s.extend_from_slice(out.get(i..).unwrap_or(&[]));
 }
 
 /// An unsigned integer.
@@ -1673,17 +2128,36 @@ const BASE64: &[u8; 64] = b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz
 
 /// Standard base64 (with `=` padding) of `data`, appended to `s`.
 fn base64(s: &mut Vec<u8>, data: &[u8]) {
-    s.reserve(data.len().div_ceil(3) * 4);
-    let sym = |n: u32, shift: u32| BASE64[((n >> shift) & 63) as usize];
-    for chunk in data.chunks(3) {
-        let b0 = u32::from(chunk.first().copied().unwrap_or(0));
-        let b1 = u32::from(chunk.get(1).copied().unwrap_or(0));
-        let b2 = u32::from(chunk.get(2).copied().unwrap_or(0));
-        let n = (b0 << 16) | (b1 << 8) | b2;
-        s.push(sym(n, 18));
-        s.push(sym(n, 12));
-        s.push(if chunk.len() > 1 { sym(n, 6) } else { b'=' });
-        s.push(if chunk.len() > 2 { sym(n, 0) } else { b'=' });
+    let sym = |n: u32, shift: u32| BASE64.get(((n >> shift) & 63) as usize).copied();
+    let start = s.len();
+    s.resize(start + data.len().div_ceil(3) * 4, b'=');
+    let Some(out) = s.get_mut(start..) else {
+        return;
+    };
+    let mut quads = out.chunks_exact_mut(4);
+    let mut triples = data.chunks_exact(3);
+    // Triples first: zip stops on them without taking the quad the remainder needs.
+    for (triple, quad) in (&mut triples).zip(&mut quads) {
+        if let ([q0, q1, q2, q3], &[b0, b1, b2]) = (quad, triple) {
+            let n = (u32::from(b0) << 16) | (u32::from(b1) << 8) | u32::from(b2);
+            *q0 = sym(n, 18).unwrap_or(b'=');
+            *q1 = sym(n, 12).unwrap_or(b'=');
+            *q2 = sym(n, 6).unwrap_or(b'=');
+            *q3 = sym(n, 0).unwrap_or(b'=');
+        }
+    }
+    // One or two bytes left: two or three symbols, the rest stays padding.
+    let rest = triples.remainder();
+    if let (Some(quad), Some(&b0)) = (quads.next(), rest.first()) {
+        let b1 = rest.get(1).copied();
+        let n = (u32::from(b0) << 16) | (u32::from(b1.unwrap_or(0)) << 8);
+        if let [q0, q1, q2, _] = quad {
+            *q0 = sym(n, 18).unwrap_or(b'=');
+            *q1 = sym(n, 12).unwrap_or(b'=');
+            if b1.is_some() {
+                *q2 = sym(n, 6).unwrap_or(b'=');
+            }
+        }
     }
 }
 
@@ -2172,22 +2646,119 @@ mod tests {
         };
         let e = Recorder::new(tiny, &s, RecordOptions::default()).unwrap_err();
         assert!(e.to_string().contains("disk full"), "{e}");
-        let some = Failing {
-            inner: Cursor::new(Vec::new()),
-            limit: 40_000,
-        };
-        let mut rec = Recorder::new(some, &s, RecordOptions::default()).unwrap();
         let plain = run(&s, &mut NoObserver).unwrap();
-        let r = run(&s, &mut rec).unwrap();
-        // The run goes on unchanged; the recorder says what went wrong.
-        assert_eq!(r.samples, plain.samples);
-        assert!(rec.error().is_some());
-        assert!(rec.flush().is_err());
-        assert!(rec.flush().is_err(), "the error sticks");
-        match rec.finish() {
-            Err(e) => assert!(matches!(e, RecordError::Write(_)), "{e:?}"),
-            Ok(_) => panic!("finish must report the failed writes"),
+        for background in [false, true] {
+            let some = Failing {
+                inner: Cursor::new(Vec::new()),
+                limit: 40_000,
+            };
+            let opts = RecordOptions {
+                background,
+                ..RecordOptions::default()
+            };
+            let mut rec = Recorder::new(some, &s, opts).unwrap();
+            let r = run(&s, &mut rec).unwrap();
+            // The run goes on unchanged; the recorder says what went wrong.
+            assert_eq!(r.samples, plain.samples);
+            if !background {
+                assert!(rec.error().is_some());
+            }
+            // The writer thread's error is known here at the latest.
+            let e = rec.flush().unwrap_err();
+            assert!(e.to_string().contains("disk full"), "{e}");
+            assert!(rec.error().is_some(), "background {background}");
+            assert!(rec.flush().is_err(), "the error sticks");
+            match rec.finish() {
+                Err(e) => {
+                    assert!(matches!(e, RecordError::Write(_)), "{e:?}");
+                    assert!(e.to_string().contains("disk full"), "{e}");
+                }
+                Ok(_) => panic!("finish must report the failed writes"),
+            }
         }
+    }
+
+    /// The scenes of the mode tests: the ideal sensor, the rotating sonar, a moving obstacle.
+    fn mode_scenes() -> Vec<Setup> {
+        let mut rotating = ideal();
+        rotating.sensor = SensorKind::Rotating;
+        let mut moving = ideal();
+        let walker = Obstacle::moving(
+            Shape::circle(Vec2::new(-0.5, 1.5), 0.1).unwrap(),
+            Motion::ConstantVelocity {
+                velocity: Vec2::new(0.0, -0.2),
+            },
+        )
+        .unwrap();
+        moving.world = World::new(vec![walker]).unwrap();
+        vec![ideal(), rotating, moving]
+    }
+
+    #[test]
+    fn the_writer_thread_writes_the_same_bytes_as_inline_recording() {
+        for s in mode_scenes() {
+            let inline = record(
+                &s,
+                RecordOptions {
+                    background: false,
+                    ..RecordOptions::default()
+                },
+            );
+            let background = record(&s, RecordOptions::default());
+            assert_eq!(inline.0.samples, background.0.samples);
+            assert!(inline.1.len() > 1000);
+            assert!(
+                inline.1 == background.1,
+                "{:?}: the logs differ ({} and {} bytes)",
+                s.sensor,
+                inline.1.len(),
+                background.1.len()
+            );
+        }
+    }
+
+    #[test]
+    fn flush_hands_everything_so_far_to_the_file() {
+        let dir = std::env::temp_dir().join(format!("vff-record-flush-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("flushed.mcap");
+        let s = ideal();
+        let mut rec = Recorder::create(&path, &s, RecordOptions::default()).unwrap();
+        struct Until<'a> {
+            rec: &'a mut Recorder<BufWriter<File>>,
+            t_end: f64,
+        }
+        impl Observer for Until<'_> {
+            fn on_sample(&mut self, s: &Sample, n: &Navigator) {
+                self.rec.record_sample(s, n);
+            }
+            fn on_reading(&mut self, r: &ReadingRecord, n: &Navigator) {
+                self.rec.record_reading(r, n);
+            }
+            fn keep_going(&mut self, t: f64) -> bool {
+                t < self.t_end
+            }
+        }
+        let _ = run(
+            &s,
+            &mut Until {
+                rec: &mut rec,
+                t_end: 3.0,
+            },
+        );
+        rec.flush().unwrap();
+        // Everything recorded so far is in the file now, while the recorder is still open.
+        let bytes = std::fs::read(&path).unwrap();
+        let cut = summarize(&bytes).unwrap();
+        assert!(!cut.complete);
+        assert_eq!(cut.message_count, u64::from(rec.message_count()));
+        assert!(cut.topic(TOPIC_POSE).is_some_and(|t| t.message_count >= 50));
+        drop(rec);
+        // Dropped without finish: the writer thread still closed the log.
+        let whole = summarize(&std::fs::read(&path).unwrap()).unwrap();
+        assert!(whole.complete);
+        assert!(whole.message_count > cut.message_count);
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 
     #[test]

@@ -141,7 +141,7 @@ impl RunRecorder<BufWriter<File>> {
     }
 }
 
-impl<W: Write + Seek> RunRecorder<W> {
+impl<W: Write + Seek + Send + 'static> RunRecorder<W> {
     /// Record into `writer`.
     pub fn new(writer: W, scene: RecordScene, options: RecordOptions) -> Result<Self, RecordError> {
         Recorder::new(writer, scene, options).map(Self::wrap)
