@@ -544,7 +544,9 @@ fn run_one(
         },
         other => CliError::from(loaded.scenario.locate_sim_error(&other)),
     });
-    let log_error = match (recorder, log) {
+    // The log is finished after the other files are written: its writer thread encodes and
+    // compresses what is still queued meanwhile.
+    let finish_log = |recorder: Option<Recorder<BufWriter<File>>>| match (recorder, log) {
         (Some(r), Some(path)) => r
             .finish()
             .and_then(|mut w| w.flush().map_err(|e| RecordError::Write(e.into())))
@@ -552,7 +554,13 @@ fn run_one(
             .map(|e| log_error(path, e)),
         _ => None,
     };
-    let result = result?;
+    let result = match result {
+        Ok(result) => result,
+        Err(e) => {
+            let _ = finish_log(recorder);
+            return Err(e);
+        }
+    };
     progress.clear();
     let traj = args.out.join(format!("{stem}.csv"));
     let reads = args.out.join(format!("{stem}-readings.csv"));
@@ -578,6 +586,7 @@ fn run_one(
         message: e.0,
     })?;
     write_output(&svg_path, svg.as_bytes(), &protected)?;
+    let log_error = finish_log(recorder);
     let files = OutputFiles {
         trajectory: traj.display().to_string(),
         readings: reads.display().to_string(),
