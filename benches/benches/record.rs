@@ -2,8 +2,9 @@
 //! `Recorder` writing an MCAP log into memory, side by side in one group so the cost of
 //! recording reads as the ratio of the two. Two runs: a small scene (one post, ideal 12-ray
 //! sensor, 8 m x 8 m grid) and the built-in `paper-fig2b` scenario at the default recording
-//! rates. A third variant writes uncompressed chunks, which splits the cost into writing the
-//! JSON messages and compressing them. The log size of each run is printed once before it is
+//! rates. `recorder` writes on the recorder's writer thread (the default), `recorder_inline`
+//! does the same work on the simulator's thread, and `recorder_raw` writes uncompressed
+//! chunks, which splits the cost into writing the JSON messages and compressing them. The log size of each run is printed once before it is
 //! measured.
 
 // Benches run on std; criterion's builder methods return `&mut Self` for chaining.
@@ -104,6 +105,13 @@ fn bench_record(c: &mut Criterion) {
         });
         group.bench_function(BenchmarkId::new("recorder", name), |b| {
             b.iter(|| record(black_box(setup), options))
+        });
+        let inline = RecordOptions {
+            background: false,
+            ..options.clone()
+        };
+        group.bench_function(BenchmarkId::new("recorder_inline", name), |b| {
+            b.iter(|| record(black_box(setup), &inline))
         });
         let raw = RecordOptions {
             compression: Compression::None,
