@@ -111,7 +111,7 @@ use core::sync::atomic::{AtomicU32, Ordering};
 use std::fs::File;
 use std::io::{self, BufWriter, Seek, Write};
 use std::path::{Path, PathBuf};
-use std::sync::{Arc, Mutex, mpsc};
+use std::sync::{Arc, Mutex, OnceLock, mpsc};
 use std::thread;
 
 use mcap::records::{MessageHeader, Metadata};
@@ -634,7 +634,8 @@ struct Shared {
 /// The writer thread of a [`Recorder`] and the items not yet sent to it.
 struct Background<W> {
     tx: Option<mpsc::SyncSender<Command>>,
-    handle: Option<thread::JoinHandle<Result<W, RecordError>>>,
+    /// Where the writer thread hands back the writer (or the first error) when it is done.
+    done: Option<mpsc::Receiver<Result<W, RecordError>>>,
     shared: Arc<Shared>,
     pending: Vec<Item>,
     /// Time of the first pending item, s.
@@ -753,18 +754,22 @@ impl<W: Write + Seek + Send + 'static> Recorder<W> {
             shared.messages.store(encoder.sequence, Ordering::Relaxed);
             let (tx, rx) = mpsc::sync_channel(QUEUE_BATCHES);
             let theirs = Arc::clone(&shared);
-            let handle = thread::Builder::new()
-                .name("vff-record".to_owned())
-                .spawn(move || serve(encoder, &rx, &theirs))
-                .map_err(|e| {
-                    RecordError::Write(McapError::Io(io::Error::new(
-                        e.kind(),
-                        format!("cannot start the log writer thread: {e}"),
-                    )))
-                })?;
+            let (done_tx, done) = mpsc::sync_channel(1);
+            run_on_worker(Box::new(move || {
+                let result = serve(encoder, &rx, &theirs);
+                Box::new(move || {
+                    let _ = done_tx.send(result);
+                })
+            }))
+            .map_err(|e| {
+                RecordError::Write(McapError::Io(io::Error::new(
+                    e.kind(),
+                    format!("cannot start the log writer thread: {e}"),
+                )))
+            })?;
             Sink::Thread(Background {
                 tx: Some(tx),
-                handle: Some(handle),
+                done: Some(done),
                 shared,
                 pending: Vec::with_capacity(BATCH_ITEMS),
                 pending_since: 0.0,
@@ -865,15 +870,13 @@ impl<W: Write + Seek + Send + 'static> Recorder<W> {
                 let sent =
                     b.tx.take()
                         .is_some_and(|tx| tx.send(Command::Finish(grid)).is_ok());
-                let joined = b.handle.take().map(thread::JoinHandle::join);
-                match joined {
-                    Some(Ok(result)) => result,
-                    Some(Err(_)) => Err(RecordError::Write(McapError::Io(io::Error::other(
-                        "the log writer thread panicked",
-                    )))),
-                    None => Err(writer_gone()),
-                }
-                .and_then(|w| if sent { Ok(w) } else { Err(writer_gone()) })
+                // No answer: the writer thread panicked (it catches its panics).
+                let result = b
+                    .done
+                    .take()
+                    .and_then(|done| done.recv().ok())
+                    .unwrap_or_else(|| Err(writer_gone()));
+                result.and_then(|w| if sent { Ok(w) } else { Err(writer_gone()) })
             }
             Sink::Done => Err(writer_gone()),
         }
@@ -1033,8 +1036,8 @@ impl<W: Write + Seek> Drop for Recorder<W> {
             let mut ignored = None;
             b.send(&mut ignored);
             drop(b.tx.take());
-            if let Some(handle) = b.handle.take() {
-                let _ = handle.join();
+            if let Some(done) = b.done.take() {
+                let _ = done.recv();
             }
         }
     }
@@ -1057,6 +1060,60 @@ impl<W> Background<W> {
             && let Ok(mut theirs) = self.shared.error.lock()
         {
             *error = theirs.take();
+        }
+    }
+}
+
+/// A recorder's writer job: it runs on a worker thread and returns what hands its result
+/// over, which the worker calls once it is idle again.
+type Job = Box<dyn FnOnce() -> Box<dyn FnOnce() + Send> + Send>;
+
+/// Idle writer threads at most kept for later recorders.
+const IDLE_WORKERS: usize = 8;
+
+/// Writer threads waiting for their next recorder: starting a thread for each log cost about
+/// as much as writing a short log.
+static IDLE: Mutex<Vec<mpsc::Sender<Job>>> = Mutex::new(Vec::new());
+
+/// Run `job` on an idle writer thread, or on a new one.
+fn run_on_worker(job: Job) -> io::Result<()> {
+    let idle = IDLE.lock().ok().and_then(|mut idle| idle.pop());
+    let job = match idle {
+        Some(worker) => match worker.send(job) {
+            Ok(()) => return Ok(()),
+            // That worker is gone; start another.
+            Err(mpsc::SendError(job)) => job,
+        },
+        None => job,
+    };
+    let (tx, rx) = mpsc::channel::<Job>();
+    tx.send(job)
+        .map_err(|_| io::Error::other("the new worker's queue closed"))?;
+    let _detached = thread::Builder::new()
+        .name("vff-record".to_owned())
+        .spawn(move || worker(&rx, &tx))?;
+    Ok(())
+}
+
+/// A writer thread: run jobs, and between them wait in [`IDLE`] (or end if it is full).
+fn worker(rx: &mpsc::Receiver<Job>, me: &mpsc::Sender<Job>) {
+    while let Ok(job) = rx.recv() {
+        // A panic drops the job's result channel: its recorder then reports the writer gone.
+        let deliver = std::panic::catch_unwind(core::panic::AssertUnwindSafe(job));
+        let parked = match IDLE.lock() {
+            Ok(mut idle) if idle.len() < IDLE_WORKERS => {
+                idle.push(me.clone());
+                true
+            }
+            _ => false,
+        };
+        // Deliver after parking, so the recorder that waited can hand its successor this
+        // thread.
+        if let Ok(deliver) = deliver {
+            deliver();
+        }
+        if !parked {
+            return;
         }
     }
 }
@@ -1117,14 +1174,22 @@ impl<W: Write + Seek> Encoder<W> {
     fn new(writer: W, scene: RecordScene, options: RecordOptions) -> Result<Self, RecordError> {
         options.validate()?;
         scene.validate()?;
-        let mut wo = WriteOptions::new()
+        // `WriteOptions::new` counts the physical CPUs from /proc/cpuinfo (for zstd threads,
+        // which are off here): do that once per process, not once per log.
+        static BASE: OnceLock<WriteOptions> = OnceLock::new();
+        let base = BASE.get_or_init(|| {
+            WriteOptions::new()
+                .library(format!("vff-core {VERSION}"))
+                .compression_threads(0)
+                .compression_level(1)
+        });
+        let wo = base
+            .clone()
             .chunk_size(Some(options.chunk_size))
-            .library(format!("vff-core {VERSION}"))
             .compression(match options.compression {
                 Compression::None => None,
                 Compression::Zstd => Some(mcap::Compression::Zstd),
             });
-        wo = wo.compression_threads(0).compression_level(1);
         let mut writer = wo.create(writer)?;
         let ch = register_channels(&mut writer)?;
         writer.write_metadata(&metadata(&scene, &options))?;
