@@ -615,8 +615,8 @@ struct Encoder<W: Write + Seek> {
 enum Command {
     /// Items to write, in order.
     Items(Vec<Item>),
-    /// Write the items so far, close the chunk, flush the writer, and answer.
-    Flush(mpsc::SyncSender<Result<(), RecordError>>),
+    /// Write the items so far, close the chunk, flush the writer, and answer (if asked to).
+    Flush(Option<mpsc::SyncSender<Result<(), RecordError>>>),
     /// The run is over: write the end (with the last grid when the run had no outcome), the
     /// summary and the index, and return the writer.
     Finish(Option<Box<GridFrame>>),
@@ -826,7 +826,7 @@ impl<W: Write + Seek + Send + 'static> Recorder<W> {
                 let (reply, answer) = mpsc::sync_channel(1);
                 let sent =
                     b.tx.as_ref()
-                        .is_some_and(|tx| tx.send(Command::Flush(reply)).is_ok());
+                        .is_some_and(|tx| tx.send(Command::Flush(Some(reply))).is_ok());
                 let result = if sent {
                     answer.recv().unwrap_or_else(|_| Err(writer_gone()))
                 } else {
@@ -838,6 +838,29 @@ impl<W: Write + Seek + Send + 'static> Recorder<W> {
                 result
             }
             Sink::Done => Ok(()),
+        }
+    }
+
+    /// Ask for a [`Recorder::flush`] without waiting for it: the writer thread writes what
+    /// is queued, closes the chunk and flushes the writer when it gets there, while the caller
+    /// goes on (a robot's control loop calls this every few seconds). An error it meets shows
+    /// in [`Recorder::error`] later and in [`Recorder::finish`]. Without the writer thread
+    /// this is [`Recorder::flush`], its error kept the same way.
+    pub fn request_flush(&mut self) {
+        match &mut self.sink {
+            Sink::Inline(e) => {
+                let _ = e.flush();
+            }
+            Sink::Thread(b) => {
+                b.send(&mut self.error);
+                let sent =
+                    b.tx.as_ref()
+                        .is_some_and(|tx| tx.send(Command::Flush(None)).is_ok());
+                if !sent && self.error.is_none() {
+                    self.error = Some(writer_gone());
+                }
+            }
+            Sink::Done => {}
         }
     }
 
@@ -1134,7 +1157,10 @@ fn serve<W: Write + Seek>(
                 }
             }
             Command::Flush(reply) => {
-                let _ = reply.send(encoder.flush());
+                let result = encoder.flush();
+                if let Some(reply) = reply {
+                    let _ = reply.send(result);
+                }
             }
             Command::Finish(grid) => return encoder.finish(grid.as_deref()),
         }
@@ -2818,6 +2844,24 @@ mod tests {
         assert!(!cut.complete);
         assert_eq!(cut.message_count, u64::from(rec.message_count()));
         assert!(cut.topic(TOPIC_POSE).is_some_and(|t| t.message_count >= 50));
+        // A flush asked for without waiting reaches the file too.
+        let before = rec.message_count();
+        rec.log(3.5, LogLevel::Warning, "a sensor fault");
+        rec.request_flush();
+        let mut seen = 0;
+        for _ in 0..500 {
+            let bytes = std::fs::read(&path).unwrap();
+            seen = summarize(&bytes).unwrap().message_count;
+            if seen > u64::from(before) {
+                break;
+            }
+            std::thread::sleep(std::time::Duration::from_millis(10));
+        }
+        assert_eq!(
+            seen,
+            u64::from(before) + 1,
+            "the requested flush wrote the event"
+        );
         drop(rec);
         // Dropped without finish: the writer thread still closed the log.
         let whole = summarize(&std::fs::read(&path).unwrap()).unwrap();

@@ -14,7 +14,10 @@
 //!   and the stop with its reason.
 //!
 //! A robot may be killed; the log is flushed (its chunk closed) every
-//! [`RunRecorder::flush_interval`] seconds of loop time, so a killed run loses at most that.
+//! [`RunRecorder::flush_interval`] seconds of loop time, so a killed run loses at most that
+//! (and what the writer thread had not yet written). The loop does not wait for the flush:
+//! it only asks the recorder's writer thread for it
+//! ([`Recorder::request_flush`](vff_core::record::Recorder::request_flush)).
 //!
 //! ```no_run
 //! # fn demo(config: &vff_hw::Config, robot: vff_hw::sim::SimRobot) -> Result<(), Box<dyn std::error::Error>> {
@@ -253,7 +256,7 @@ impl<W: Write + Seek + Send + 'static> RunRecorder<W> {
         if t - self.last_flush >= self.flush_interval {
             self.last_flush = t;
             // A failed flush is kept as the recorder's error and reported by `finish`.
-            let _ = self.recorder.flush();
+            self.recorder.request_flush();
         }
     }
 
