@@ -1,5 +1,5 @@
 //! The robot's run as an MCAP log that Foxglove opens: vff-core's
-//! [`Recorder`](vff_core::record::Recorder) fed from the robot loop's [`Event`]s.
+//! [`Recorder`] fed from the robot loop's [`Event`]s.
 //!
 //! The topics are the simulator's ([`vff_core::record::TOPICS`]):
 //! - `/robot/pose` and `/tf` (`world -> robot`) at every drive command, with the
