@@ -824,10 +824,7 @@ impl<W: Write + Seek + Send + 'static> Recorder<W> {
                     return Err(copy_error(e));
                 }
                 let (reply, answer) = mpsc::sync_channel(1);
-                let sent =
-                    b.tx.as_ref()
-                        .is_some_and(|tx| tx.send(Command::Flush(Some(reply))).is_ok());
-                let result = if sent {
+                let result = if b.tell(Command::Flush(Some(reply)), &mut self.error) {
                     answer.recv().unwrap_or_else(|_| Err(writer_gone()))
                 } else {
                     Err(writer_gone())
@@ -852,13 +849,7 @@ impl<W: Write + Seek + Send + 'static> Recorder<W> {
                 let _ = e.flush();
             }
             Sink::Thread(b) => {
-                b.send(&mut self.error);
-                let sent =
-                    b.tx.as_ref()
-                        .is_some_and(|tx| tx.send(Command::Flush(None)).is_ok());
-                if !sent && self.error.is_none() {
-                    self.error = Some(writer_gone());
-                }
+                let _ = b.command(Command::Flush(None), &mut self.error);
             }
             Sink::Done => {}
         }
@@ -889,10 +880,8 @@ impl<W: Write + Seek + Send + 'static> Recorder<W> {
         match core::mem::replace(&mut self.sink, Sink::Done) {
             Sink::Inline(e) => e.finish(grid.as_deref()),
             Sink::Thread(mut b) => {
-                b.send(&mut self.error);
-                let sent =
-                    b.tx.take()
-                        .is_some_and(|tx| tx.send(Command::Finish(grid)).is_ok());
+                let sent = b.command(Command::Finish(grid), &mut self.error);
+                drop(b.tx.take());
                 // No answer: the writer thread panicked (it catches its panics).
                 let result = b
                     .done
@@ -1071,19 +1060,29 @@ impl<W> Background<W> {
     fn send(&mut self, error: &mut Option<RecordError>) {
         if !self.pending.is_empty() {
             let items = core::mem::replace(&mut self.pending, Vec::with_capacity(BATCH_ITEMS));
-            let sent = self
-                .tx
-                .as_ref()
-                .is_some_and(|tx| tx.send(Command::Items(items)).is_ok());
-            if !sent && error.is_none() {
-                *error = Some(writer_gone());
-            }
+            let _ = self.tell(Command::Items(items), error);
         }
         if error.is_none()
             && let Ok(mut theirs) = self.shared.error.lock()
         {
             *error = theirs.take();
         }
+    }
+
+    /// Send the pending items, then `command`; whether the writer thread took it (if not,
+    /// `error` says the thread is gone).
+    fn command(&mut self, command: Command, error: &mut Option<RecordError>) -> bool {
+        self.send(error);
+        self.tell(command, error)
+    }
+
+    /// Send `command` alone; see [`Background::command`].
+    fn tell(&self, command: Command, error: &mut Option<RecordError>) -> bool {
+        let sent = self.tx.as_ref().is_some_and(|tx| tx.send(command).is_ok());
+        if !sent && error.is_none() {
+            *error = Some(writer_gone());
+        }
+        sent
     }
 }
 
