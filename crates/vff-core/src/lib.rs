@@ -29,7 +29,7 @@
 //!
 //! And the simulator around it:
 //! - [`world`]: obstacles as parry shapes (static and moving) with BVH ray casts;
-//! - [`sonar`]: the SRF-08-like sensor model and the seeded RNG;
+//! - [`sonar`]: the SRF-08-like sensor model and the seeded RNG; [`beam`]: its beam pattern;
 //! - [`rosmap`]: ROS `map_server` maps (parsing only; the caller reads the files);
 //! - [`sim`]: the closed loop, sampled (the robot as built) or continuous (the paper's
 //!   `ode23` model); [`metrics`]: the outcome and metrics of a run;
@@ -45,6 +45,7 @@ extern crate std;
 #[cfg(all(test, not(feature = "std")))]
 extern crate std;
 
+pub mod beam;
 pub mod control;
 pub mod error;
 pub mod escape;
