@@ -58,7 +58,7 @@ use crate::rosmap::OccupancyMap;
 use crate::safety::SafetyConfig;
 use crate::schedule::{ScheduleConfig, TargetedCenter};
 use crate::sim::{RobotConfig, SensorKind, Setup, SimConfig, SimError, SimMode};
-use crate::sonar::SonarModel;
+use crate::sonar::{EchoModel, SonarModel};
 use crate::vff::{ForceSource, VffParams};
 use crate::vfh::VfhParams;
 use crate::world::{Motion, Obstacle, PathMode, Shape, World, WorldError, WorldErrorKind};
@@ -416,6 +416,33 @@ pub struct SensorSection {
     /// Probability of a lost echo. Default 0.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub miss_probability: Option<f64>,
+    /// `"acoustic"` (default: specular surfaces, edges, corners, the beam pattern, ring
+    /// crosstalk) or `"nearest"` (the nearest surface anywhere in the cone).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub echo_model: Option<EchoModelName>,
+    /// Largest angle between a sub-ray and a surface normal that still answers, rad.
+    /// Default 10 degrees.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub critical_angle: Option<f64>,
+    /// `critical_angle` in degrees.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub critical_angle_deg: Option<f64>,
+    /// Relative strength of an edge's echo, in [0, 1]. Default 0.25.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub edge_strength: Option<f64>,
+    /// A ring fired in this many interleaved groups. Default 1 (all together).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub firing_groups: Option<i64>,
+}
+
+/// `sensor.echo_model` as written.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum EchoModelName {
+    /// `"acoustic"`.
+    Acoustic,
+    /// `"nearest"`.
+    Nearest,
 }
 
 /// `[schedule]`: the scan schedule, the sensor timing and the reading table.
@@ -1027,6 +1054,11 @@ const SENSOR: &[Field] = &[
     f("quantum", Ty::Num),
     f("noise_std", Ty::Num),
     f("miss_probability", Ty::Num),
+    f("echo_model", Ty::Choice(&["acoustic", "nearest"])),
+    f("critical_angle", Ty::Num),
+    f("critical_angle_deg", Ty::Num),
+    f("edge_strength", Ty::Num),
+    f("firing_groups", Ty::Int),
 ];
 const SCHEDULE: &[Field] = &[
     f("full_every", Ty::Int),
@@ -2063,7 +2095,42 @@ impl Scenario {
             quantum: s.quantum.unwrap_or(sd.quantum),
             noise_std: s.noise_std.unwrap_or(sd.noise_std),
             miss_probability: s.miss_probability.unwrap_or(sd.miss_probability),
+            echo_model: match s.echo_model {
+                None => sd.echo_model,
+                Some(EchoModelName::Acoustic) => EchoModel::Acoustic,
+                Some(EchoModelName::Nearest) => EchoModel::Nearest,
+            },
+            critical_angle: self.angle(
+                "sensor.critical_angle",
+                s.critical_angle,
+                s.critical_angle_deg,
+                sd.critical_angle,
+            )?,
+            edge_strength: s.edge_strength.unwrap_or(sd.edge_strength),
+            firing_groups: self.usize_of(
+                "sensor.firing_groups",
+                s.firing_groups,
+                sd.firing_groups,
+            )?,
         };
+        if s.firing_groups.is_some() && !matches!(sensor, SensorKind::Ring { .. }) {
+            return Err(self.error_at(
+                "sensor.firing_groups",
+                None,
+                ScenarioErrorKind::Conflict,
+                "applies only to sensor.kind = \"ring\"".to_owned(),
+            ));
+        }
+        if let SensorKind::Ring { count } = sensor
+            && sonar.firing_groups > count
+        {
+            return Err(self.error_at(
+                "sensor.firing_groups",
+                None,
+                ScenarioErrorKind::Conflict,
+                format!("at most sensor.count ({count})"),
+            ));
+        }
         // Schedule and reading table.
         let q = &self.schedule;
         let qd = ScheduleConfig::default();

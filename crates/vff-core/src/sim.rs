@@ -39,7 +39,7 @@ use crate::ode::{
     Advance, DenseSolution, Direction, Event, OdeError, OdeOptions, OdeSystem, Rk23, Stats, Stepped,
 };
 use crate::schedule::SensorLayout;
-use crate::sonar::{SimRng, SonarModel};
+use crate::sonar::{SimRng, SonarModel, Transducer};
 use crate::vff::{Forces, VffParams, attractive, repulsion};
 use crate::world::{Motion, World};
 
@@ -622,14 +622,28 @@ pub const MAX_RAY_CASTS: f64 = 1.0e8;
 fn check_workload(setup: &Setup) -> Result<(), ParamError> {
     let t_max = setup.sim.t_max;
     let ranging = setup.navigator.schedule.ranging_time;
+    // The acoustic model casts up to three rays per sub-ray (the hit, the check that its
+    // facing point is in sight, the mirrored ray), and a ring sonar also hears the pulses of
+    // the neighbours whose cones overlap its own.
+    let acoustic = setup.sonar.echo_model == crate::sonar::EchoModel::Acoustic;
+    let per_ray = if acoustic { 3 } else { 1 };
+    let sub_rays = setup.sonar.rays.saturating_mul(per_ray);
     let (interval_key, interval, per, rays) = match setup.sensor {
-        SensorKind::Rotating => ("schedule.ranging_time", ranging, 1.0, setup.sonar.rays),
-        SensorKind::Ring { count } => (
-            "schedule.ranging_time",
-            ranging,
-            count as f64,
-            setup.sonar.rays,
-        ),
+        SensorKind::Rotating => ("schedule.ranging_time", ranging, 1.0, sub_rays),
+        SensorKind::Ring { count } => {
+            let overlapping = if acoustic {
+                let n = count as f64 * setup.sonar.beam_width / core::f64::consts::PI;
+                (n as usize + 1).min(count.saturating_sub(1))
+            } else {
+                0
+            };
+            (
+                "schedule.ranging_time",
+                ranging,
+                count as f64 / setup.sonar.firing_groups.max(1) as f64,
+                sub_rays.saturating_mul(1 + overlapping),
+            )
+        }
         SensorKind::Ideal { count } => (
             "sim.control_period",
             setup.sim.control_period,
@@ -886,6 +900,56 @@ impl Sim<'_> {
         } else {
             sonar.measure(&self.setup.world, origin, bearing, t, &mut self.rng)
         };
+        self.deliver_reading(t, pose, angle, range, observer)
+    }
+
+    /// Fire the ring's sonars of firing group `group` together at `t` (each hears the others'
+    /// pulses: [`SonarModel::ring_echoes`]) and hand their first echoes to the navigator.
+    fn fire_ring_group(
+        &mut self,
+        t: f64,
+        pose: Pose2,
+        group: usize,
+        observer: &mut dyn Observer,
+    ) -> Result<(), SimError> {
+        let groups = self.setup.sonar.firing_groups.max(1);
+        let fired: Vec<(usize, Transducer)> = self
+            .bearings
+            .iter()
+            .enumerate()
+            .filter(|(i, _)| i % groups == group % groups)
+            .map(|(i, a)| {
+                (
+                    i,
+                    Transducer {
+                        position: pose.position(),
+                        bearing: pose.theta + a,
+                    },
+                )
+            })
+            .collect();
+        let sonars: Vec<Transducer> = fired.iter().map(|(_, s)| *s).collect();
+        let echoes = self
+            .setup
+            .sonar
+            .ring_echoes(&self.setup.world, &sonars, t, &mut self.rng);
+        for ((i, _), e) in fired.iter().zip(echoes) {
+            let angle = self.bearings[*i];
+            self.deliver_reading(t, pose, angle, e.first(), observer)?;
+        }
+        Ok(())
+    }
+
+    /// Hand one reading to the navigator, keep it and tell the observer.
+    fn deliver_reading(
+        &mut self,
+        t: f64,
+        pose: Pose2,
+        angle: f64,
+        range: Option<f64>,
+        observer: &mut dyn Observer,
+    ) -> Result<(), SimError> {
+        let bearing = pose.theta + angle;
         let _ = self.nav.on_reading(Reading {
             pose,
             time: t,
@@ -944,6 +1008,7 @@ impl Sim<'_> {
         let mut t = 0.0;
         let mut k: u64 = 0;
         let mut next_control: f64 = 0.0;
+        let mut ring_group = 0usize;
         let mut next_reading = match setup.sensor {
             SensorKind::Rotating => self.nav.next_reading_time(),
             SensorKind::Ring { .. } => ranging,
@@ -981,10 +1046,8 @@ impl Sim<'_> {
                         next_reading = t + self.nav.next_reading_time();
                     }
                     SensorKind::Ring { .. } => {
-                        for i in 0..self.bearings.len() {
-                            let angle = self.bearings[i];
-                            self.take_reading(t, pose, angle, false, observer)?;
-                        }
+                        self.fire_ring_group(t, pose, ring_group, observer)?;
+                        ring_group += 1;
                         self.ranging_time += ranging;
                         next_reading = t + ranging;
                     }
@@ -1426,6 +1489,8 @@ pub(crate) mod tests {
                 // the rotating sonar's "both" stops in front of the post: see the notes of
                 // the safety issue).
                 s.navigator.safety.enabled = false;
+                // The force sources, not the sensor: the cone's nearest surface.
+                s.sonar.echo_model = crate::sonar::EchoModel::Nearest;
                 let r = run(&s, &mut NoObserver).unwrap();
                 assert_eq!(
                     r.outcome.name(),
@@ -1512,6 +1577,9 @@ pub(crate) mod tests {
         s.sim.t_max = 150.0;
         s.sim.stuck_time = 60.0;
         s.navigator.escape.mode = escape;
+        // The escape's logic, on the sensor it was written against: with the acoustic model
+        // the trap's flat walls go silent at grazing angles (see the sonar's own tests).
+        s.sonar.echo_model = crate::sonar::EchoModel::Nearest;
         s
     }
 

@@ -970,6 +970,26 @@ struct Prim {
     obstacle: u32,
 }
 
+/// A [`SurfaceHit`] from parry's answer.
+fn surface(
+    ray: &Ray,
+    d: f64,
+    obstacle: usize,
+    normal: PVec,
+    corner: Option<PVec>,
+    circle: Option<(PVec, f64)>,
+) -> SurfaceHit {
+    let v = |p: PVec| Vec2::new(p.x, p.y);
+    SurfaceHit {
+        distance: d,
+        obstacle,
+        point: v(ray.origin + ray.dir * d),
+        normal: v(normal),
+        corner: corner.map(v),
+        circle: circle.map(|(c, r)| (v(c), r)),
+    }
+}
+
 /// `pose` moved by `offset`.
 #[inline]
 fn shifted(pose: &PPose, offset: PVec) -> PPose {
@@ -1004,6 +1024,74 @@ impl Prim {
                 }
             }
         }
+    }
+
+    /// Like [`Prim::cast`], with the surface normal at the hit (unit, sign unspecified for
+    /// walls) and the primitive's corner nearest to the hit point (`None` for a circle).
+    #[allow(clippy::type_complexity)]
+    fn cast_surface(
+        &self,
+        pose: &PPose,
+        ray: &Ray,
+        max: f64,
+    ) -> Option<(f64, PVec, Option<PVec>, Option<(PVec, f64)>)> {
+        let hit = match &self.geom {
+            PrimGeom::Ball(s) => s.cast_ray_and_get_normal(pose, ray, max, true),
+            PrimGeom::Cuboid(s) => s.cast_ray_and_get_normal(pose, ray, max, true),
+            PrimGeom::Segment(s) => s.cast_ray_and_get_normal(pose, ray, max, true),
+            PrimGeom::Convex(s) => s.cast_ray_and_get_normal(pose, ray, max, true),
+            PrimGeom::Polygon(s) => s.boundary.cast_ray_and_get_normal(pose, ray, max, true),
+        }?;
+        let d = hit.time_of_impact;
+        let p = ray.origin + ray.dir * d;
+        let nearest = |corners: &mut dyn Iterator<Item = PVec>| {
+            corners.min_by(|a, b| {
+                (*a - p)
+                    .length_squared()
+                    .total_cmp(&(*b - p).length_squared())
+            })
+        };
+        let corner = match &self.geom {
+            PrimGeom::Ball(_) => None,
+            PrimGeom::Cuboid(s) => {
+                let h = s.half_extents;
+                nearest(
+                    &mut [
+                        PVec::new(h.x, h.y),
+                        PVec::new(-h.x, h.y),
+                        PVec::new(-h.x, -h.y),
+                        PVec::new(h.x, -h.y),
+                    ]
+                    .into_iter()
+                    .map(|c| pose.transform_point(c)),
+                )
+            }
+            PrimGeom::Segment(s) => {
+                nearest(&mut [s.a, s.b].into_iter().map(|c| pose.transform_point(c)))
+            }
+            PrimGeom::Convex(s) => {
+                nearest(&mut s.points().iter().map(|c| pose.transform_point(*c)))
+            }
+            PrimGeom::Polygon(s) => match hit.feature {
+                parry2d_f64::shape::FeatureId::Face(i) if (i as usize) < s.vertices.len() => {
+                    let seg = s.boundary.segment(i);
+                    nearest(&mut [seg.a, seg.b].into_iter().map(|c| pose.transform_point(c)))
+                }
+                _ => nearest(&mut s.vertices.iter().map(|c| pose.transform_point(*c))),
+            },
+        };
+        let n = hit.normal;
+        let len = n.length();
+        let normal = if len > 0.0 && len.is_finite() {
+            n / len
+        } else {
+            -ray.dir
+        };
+        let circle = match &self.geom {
+            PrimGeom::Ball(b) => Some((pose.translation, b.radius)),
+            _ => None,
+        };
+        Some((d, normal, corner, circle))
     }
 
     /// Signed distance from `p` to the primitive's surface (negative inside a solid one).
@@ -1079,6 +1167,25 @@ pub struct RayHit {
     pub distance: f64,
     /// Index of the obstacle hit, in the list given to [`World::new`].
     pub obstacle: usize,
+}
+
+/// The first surface a ray hits, for the acoustic sensor model
+/// ([`crate::sonar::SonarModel`]): where, which way the surface faces, and the nearest corner.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SurfaceHit {
+    /// Distance from the ray's origin, m.
+    pub distance: f64,
+    /// Index of the obstacle hit, in the list given to [`World::new`].
+    pub obstacle: usize,
+    /// The hit point, m (world frame).
+    pub point: Vec2,
+    /// Unit normal of the surface at the hit point (for a wall, either side).
+    pub normal: Vec2,
+    /// The corner of the hit primitive (a box's, a polygon edge's or a wall segment's end
+    /// point) nearest to the hit point, m; `None` for a circle.
+    pub corner: Option<Vec2>,
+    /// For a circle, its centre (m) and radius (m).
+    pub circle: Option<(Vec2, f64)>,
 }
 
 /// The most cells [`World::from_occupancy`] accepts (2^28).
@@ -1276,6 +1383,55 @@ impl World {
         let (s, c) = sin_cos(dir_angle);
         let ray = Ray::new(to_parry(origin), PVec::new(c, s));
         self.cast(&ray, max_range, t)
+    }
+
+    /// Like [`World::ray_hit`], with the surface's normal and nearest corner at the hit
+    /// ([`SurfaceHit`]). Angles rad, distances m, time s.
+    pub fn surface_hit(
+        &self,
+        origin: Vec2,
+        dir_angle: f64,
+        max_range: f64,
+        t: f64,
+    ) -> Option<SurfaceHit> {
+        if !(origin.x.is_finite() && origin.y.is_finite() && dir_angle.is_finite()) {
+            return None;
+        }
+        if max_range.is_nan() || max_range < 0.0 {
+            return None;
+        }
+        let (s, c) = sin_cos(dir_angle);
+        let ray = Ray::new(to_parry(origin), PVec::new(c, s));
+        let limit = max_range.next_up();
+        let mut best: Option<SurfaceHit> = None;
+        let mut best_d = limit;
+        let statics = &self.statics;
+        if let Some((leaf, _)) = self.bvh.cast_ray(&ray, limit, |leaf, so_far| {
+            let prim = statics.get(leaf as usize)?;
+            prim.cast(&prim.pose, &ray, so_far)
+        }) && let Some(prim) = statics.get(leaf as usize)
+            && let Some((d, n, corner, circle)) = prim.cast_surface(&prim.pose, &ray, limit)
+        {
+            best_d = d;
+            best = Some(surface(&ray, d, prim.obstacle as usize, n, corner, circle));
+        }
+        for m in &self.movers {
+            let off = self.mover_offset(m, t);
+            let aabb = Aabb::new(m.aabb.mins + off, m.aabb.maxs + off);
+            if aabb.cast_local_ray(&ray, best_d, true).is_none() {
+                continue;
+            }
+            for prim in self.moving.get(m.prims.clone()).unwrap_or(&[]) {
+                let pose = shifted(&prim.pose, off);
+                if let Some((d, n, corner, circle)) = prim.cast_surface(&pose, &ray, best_d)
+                    && d < best_d
+                {
+                    best_d = d;
+                    best = Some(surface(&ray, d, m.obstacle, n, corner, circle));
+                }
+            }
+        }
+        best.filter(|h| h.distance <= max_range)
     }
 
     /// Cast `ray` (unit direction) against static and moving primitives.

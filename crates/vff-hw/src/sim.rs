@@ -34,9 +34,9 @@
 //! range `(N + 1) x 43 mm` and `c` = 343 m/s (65.2 ms at the power-up setting), whatever it
 //! hears. Meanwhile reads return 0xFF (or, with [`BusyBehaviour::Nack`], nothing is
 //! acknowledged) and writes are not acknowledged. The echoes are computed at the ping, from
-//! the true pose and the true turret bearing: the first with [`SonarModel::measure`] (the
-//! cone cast of the pure simulator, with its noise and losses), further echoes from the
-//! distinct hits of the cone's sub-rays. Echoes beyond the range register's range are not
+//! the true pose and the true turret bearing, with [`SonarModel::measure_echoes`]: the pure
+//! simulator's sensor model (by default the acoustic one: specular surfaces, edges, corners,
+//! the beam pattern), its echo list, noise and losses. Echoes beyond the range register's range are not
 //! heard, and neither are echoes beyond the gain's reach, modelled (an emulation choice,
 //! not a datasheet figure) as `11.008 m x sqrt(g / 1025)` with `g` the analogue gain of the
 //! gain register (94 at 0 up to 1025 at 31, the table of the Linux `srf08` driver).
@@ -644,7 +644,7 @@ const SRF_FIRST_ECHO: usize = 2;
 /// First ANN bin register.
 const SRF_FIRST_BIN: usize = 4;
 /// Echo slots.
-const SRF_ECHOES: usize = 17;
+const SRF_ECHOES: usize = vff_core::sonar::MAX_ECHOES;
 /// Speed of sound of the emulation, m/s.
 const SOUND: f64 = 343.0;
 /// Range register step, m.
@@ -657,8 +657,6 @@ const ANALOGUE_GAIN: [f64; 32] = [
     159.0, 168.0, 177.0, 187.0, 199.0, 212.0, 227.0, 245.0, 265.0, 288.0, 317.0, 352.0, 395.0,
     450.0, 524.0, 626.0, 777.0, 1025.0,
 ];
-/// Echoes nearer than this to one already heard merge with it, m.
-const ECHO_SEPARATION: f64 = 0.05;
 
 /// The unit of a ranging command.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -1096,48 +1094,16 @@ impl State {
             min_range: self.sonar.config.sonar.min_range.min(limit * 0.5),
             ..self.sonar.config.sonar
         };
-        let mut first = model.measure(&self.world, origin, bearing, now, &mut self.sonar.rng);
-        if self.faults.dropped_echo_probability > 0.0
-            && self.fault_rng.next_f64() < self.faults.dropped_echo_probability
-        {
-            first = None;
-        }
+        // The same acoustic model as the simulator's sonar, echo list included.
+        let all = model.measure_echoes(&self.world, origin, bearing, now, &mut self.sonar.rng);
+        let dropped = self.faults.dropped_echo_probability > 0.0
+            && self.fault_rng.next_f64() < self.faults.dropped_echo_probability;
         let mut echoes = [0.0f64; SRF_ECHOES];
         let mut n = 0;
-        if let Some(r) = first {
-            echoes[0] = r;
-            n = 1;
-            // Later echoes: one per other obstacle in the beam, at the nearest distance any of
-            // the cone's sub-rays hits it (an obstacle echoes once, from its nearest part).
-            let mut seen = [usize::MAX; SRF_ECHOES];
-            let mut near = [f64::INFINITY; SRF_ECHOES];
-            let mut m = 0;
-            let rays = model.rays.max(1);
-            let half = model.half_angle();
-            for i in 0..rays {
-                let a = if rays == 1 {
-                    bearing
-                } else {
-                    bearing - half + 2.0 * half * (i as f64) / ((rays - 1) as f64)
-                };
-                if let Some(hit) = self.world.ray_hit(origin, a, limit, now) {
-                    match seen[..m].iter().position(|&o| o == hit.obstacle) {
-                        Some(k) => near[k] = near[k].min(hit.distance),
-                        None if m < SRF_ECHOES => {
-                            seen[m] = hit.obstacle;
-                            near[m] = hit.distance;
-                            m += 1;
-                        }
-                        None => {}
-                    }
-                }
-            }
-            near[..m].sort_by(f64::total_cmp);
-            for &d in &near[..m] {
-                if n < SRF_ECHOES && echoes[..n].iter().all(|e| d > e + ECHO_SEPARATION) {
-                    echoes[n] = d;
-                    n += 1;
-                }
+        if !dropped {
+            for (slot, &d) in echoes.iter_mut().zip(all.as_slice()) {
+                *slot = d;
+                n += 1;
             }
         }
         let mut regs = self.sonar.registers;

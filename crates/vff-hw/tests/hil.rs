@@ -41,9 +41,11 @@ fn arrives_past_the_post(c: &Config, t_end: f64, min_clearance: f64) -> Hil {
 
 #[test]
 fn robot_reaches_the_target_past_the_post_without_collision() {
-    // The single sonar sees the post late, so the margin is small (3.3 cm; 1.2 cm with the
-    // targeted readings planned once per cycle).
-    let hil = arrives_past_the_post(&test_config(), 60.0, 0.02);
+    // The single sonar sees the post late, so the margin is small: 9.5 mm with the acoustic
+    // sensor model (the post answers only while the point facing the sensor is in the
+    // cone); 3.3 cm with the nearest-surface model, which heard the post's flank through the
+    // cone's edge.
+    let hil = arrives_past_the_post(&test_config(), 60.0, 0.005);
     // It went round the post: the path passes the post's side, not through it.
     assert!(
         hil.commands()
@@ -182,9 +184,11 @@ fn wheels_step_while_the_sensor_ranges() {
             overlapping += 1;
         }
     }
-    // 36 ms rangings, ~1.7 per second, from 7.2 s on: about 500 ticks of ranging while
-    // moving; at 1/4 steps (about 480 steps/s at 0.15 m/s) a wheel steps on half of them.
-    assert!(overlapping > 200, "{overlapping}");
+    // 36 ms rangings, ~1.7 per second, from 7.2 s on: about 500 ticks of ranging, most of
+    // them while moving; at 1/4 steps (about 480 steps/s at 0.15 m/s) a wheel steps on a
+    // third to a half of them (155 with the acoustic sensor model's path past the post, over
+    // 200 with the nearest-surface model's).
+    assert!(overlapping > 120, "{overlapping}");
 }
 
 #[test]
