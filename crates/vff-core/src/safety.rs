@@ -67,6 +67,13 @@ pub struct SafetyConfig {
     /// The free range of a reading stops this short of its echo, m, `>= 0` (the echo's own
     /// resolution and the reflector's thickness). Default 0.05.
     pub echo_margin: f64,
+    /// The farthest any reading counts as free, echo or not, m, `> 0`. Default `+inf` (no
+    /// limit). A sonar whose flat surfaces answer only near normal incidence (the acoustic
+    /// sensor model) does not hear a wall that crosses its cone at a grazing angle, before
+    /// its echo or without one; only the diffuse echo that every surface gives near by
+    /// ([`crate::sonar::SonarModel::diffuse_range`]) bounds where such a wall can be, and the
+    /// scenario format sets this to that range for the acoustic model.
+    pub free_range: f64,
     /// Certainty value from which a grid cell is an obstacle to the governor, `1..=255`.
     /// Default 3 (one HIMM hit).
     pub occupied_cv: u8,
@@ -86,6 +93,7 @@ impl Default for SafetyConfig {
             obstacle_speed: 0.05,
             no_echo_range: 2.0,
             echo_margin: 0.05,
+            free_range: f64::INFINITY,
             occupied_cv: 3,
             robot_radius: 0.15,
         }
@@ -108,6 +116,13 @@ impl SafetyConfig {
         let _ = non_negative("safety.obstacle_speed", self.obstacle_speed)?;
         let _ = positive("safety.no_echo_range", self.no_echo_range)?;
         let _ = non_negative("safety.echo_margin", self.echo_margin)?;
+        if !(self.free_range > 0.0) {
+            return Err(ParamError::new(
+                "safety.free_range",
+                self.free_range,
+                "a range > 0 m (inf for no limit)",
+            ));
+        }
         if self.occupied_cv == 0 {
             return Err(ParamError::new(
                 "safety.occupied_cv",
@@ -247,7 +262,8 @@ impl Governor {
         let free = match range {
             Some(r) => r - self.cfg.echo_margin,
             None => self.cfg.no_echo_range,
-        };
+        }
+        .min(self.cfg.free_range);
         if !(free > 0.0 && apex.x.is_finite() && apex.y.is_finite() && bearing.is_finite()) {
             return;
         }

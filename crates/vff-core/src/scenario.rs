@@ -328,6 +328,10 @@ pub struct SafetySection {
     /// The free range of a reading stops this short of its echo, m. Default 0.05.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub echo_margin: Option<f64>,
+    /// The farthest any reading counts as free, m. Default: the sonar's diffuse range with
+    /// the acoustic echo model, no limit otherwise.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub free_range: Option<f64>,
     /// Certainty value from which a grid cell is an obstacle to the governor. Default 3.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub occupied_cv: Option<i64>,
@@ -430,6 +434,9 @@ pub struct SensorSection {
     /// Relative strength of an edge's echo, in [0, 1]. Default 0.25.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub edge_strength: Option<f64>,
+    /// Relative strength of the diffuse echo every surface gives, in [0, 1]. Default 0.1.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub diffuse_strength: Option<f64>,
     /// A ring fired in this many interleaved groups. Default 1 (all together).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub firing_groups: Option<i64>,
@@ -1058,6 +1065,7 @@ const SENSOR: &[Field] = &[
     f("critical_angle", Ty::Num),
     f("critical_angle_deg", Ty::Num),
     f("edge_strength", Ty::Num),
+    f("diffuse_strength", Ty::Num),
     f("firing_groups", Ty::Int),
 ];
 const SCHEDULE: &[Field] = &[
@@ -1085,6 +1093,7 @@ const SAFETY: &[Field] = &[
     f("obstacle_speed", Ty::Num),
     f("no_echo_range", Ty::Num),
     f("echo_margin", Ty::Num),
+    f("free_range", Ty::Num),
     f("occupied_cv", Ty::Int),
 ];
 const NAVIGATOR: &[Field] = &[f("method", Ty::Choice(&["vff", "vfh+"]))];
@@ -2107,6 +2116,7 @@ impl Scenario {
                 sd.critical_angle,
             )?,
             edge_strength: s.edge_strength.unwrap_or(sd.edge_strength),
+            diffuse_strength: s.diffuse_strength.unwrap_or(sd.diffuse_strength),
             firing_groups: self.usize_of(
                 "sensor.firing_groups",
                 s.firing_groups,
@@ -2220,7 +2230,17 @@ impl Scenario {
         // Grid.
         let grid = self.build_grid(&world, start.position(), target)?;
         let continuous = sim.mode == SimMode::Continuous;
-        let (safety, escape) = self.build_safety_escape(radius, continuous)?;
+        // What a reading proves free: with the acoustic model a flat wall at a grazing angle
+        // is silent beyond the diffuse echo's reach.
+        let free_range = match sensor {
+            SensorKind::Rotating | SensorKind::Ring { .. }
+                if sonar.echo_model == EchoModel::Acoustic =>
+            {
+                sonar.diffuse_range()
+            }
+            _ => SafetyConfig::default().free_range,
+        };
+        let (safety, escape) = self.build_safety_escape(radius, continuous, free_range)?;
         let h = &self.vfh;
         let hd = VfhParams::default();
         let vfh = VfhParams {
@@ -2326,6 +2346,7 @@ impl Scenario {
         &self,
         radius: f64,
         continuous: bool,
+        free_range: f64,
     ) -> Result<(SafetyConfig, EscapeConfig), ScenarioError> {
         let a = &self.safety;
         let ad = SafetyConfig::default();
@@ -2342,6 +2363,7 @@ impl Scenario {
             obstacle_speed: a.obstacle_speed.unwrap_or(ad.obstacle_speed),
             no_echo_range: a.no_echo_range.unwrap_or(ad.no_echo_range),
             echo_margin: a.echo_margin.unwrap_or(ad.echo_margin),
+            free_range: a.free_range.unwrap_or(free_range),
             occupied_cv: cv("safety.occupied_cv", a.occupied_cv, ad.occupied_cv)?,
             robot_radius: radius,
         };

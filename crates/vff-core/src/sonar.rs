@@ -65,6 +65,11 @@ pub const ECHO_SEPARATION: f64 = 0.05;
 /// make up a flat wall (a map's merged cells) are not edges.
 pub const CORNER_PROBE: f64 = 0.01;
 
+/// Radius, in raster cells, over which the surface normal of an occupancy map's raster is
+/// smoothed ([`World::smoothed_normal`]): 3 cells (0.15 m on a 5 cm map) turn a
+/// staircase back into the wall or the pillar it rasterises.
+pub const RASTER_SMOOTHING: f64 = 3.0;
+
 /// A deterministic pseudo-random generator: xoshiro256** seeded through splitmix64.
 ///
 /// Not cryptographic. The same seed always gives the same sequence, bit for bit.
@@ -167,6 +172,11 @@ pub struct SonarModel {
     /// surface facing the sensor (acoustic model). Default 0.25: an edge on the axis answers
     /// out to a quarter of `max_range`.
     pub edge_strength: f64,
+    /// Relative strength of the diffuse echo that every surface gives whatever its angle
+    /// (acoustic model), in `[0, 1]`: no real wall is a perfect mirror, so near by even a
+    /// grazing wall answers. Default 0.1: out to 0.6 m on the axis at the default range
+    /// (our choice; see [`SonarModel::diffuse_range`]).
+    pub diffuse_strength: f64,
     /// For a ring of sonars: fire them in this many interleaved groups, one group per
     /// ranging time (sonar `i` in group `i mod firing_groups`), `>= 1`. Default 1: all
     /// together, as fast as the ring goes, with crosstalk between neighbours whose cones
@@ -269,6 +279,7 @@ impl Default for SonarModel {
             echo_model: EchoModel::Acoustic,
             critical_angle: 10f64.to_radians(),
             edge_strength: 0.25,
+            diffuse_strength: 0.1,
             firing_groups: 1,
         }
     }
@@ -323,6 +334,13 @@ impl SonarModel {
             1.0,
             "a relative strength in [0, 1]",
         )?;
+        let _ = in_range(
+            "sensor.diffuse_strength",
+            self.diffuse_strength,
+            0.0,
+            1.0,
+            "a relative strength in [0, 1]",
+        )?;
         if self.firing_groups == 0 {
             return Err(ParamError::new(
                 "sensor.firing_groups",
@@ -336,6 +354,16 @@ impl SonarModel {
     /// `self` if valid, else the first invalid parameter.
     pub fn validated(self) -> Result<Self, ParamError> {
         self.validate().map(|()| self)
+    }
+
+    /// How far on the axis any surface answers, whatever its angle (m): the diffuse echo's
+    /// reach, `max_range * diffuse_strength` with the acoustic model, `max_range` with the
+    /// nearest-surface one. Nothing nearer than this in the cone can be silent.
+    pub fn diffuse_range(&self) -> f64 {
+        match self.echo_model {
+            EchoModel::Acoustic => self.max_range * self.diffuse_strength,
+            EchoModel::Nearest => self.max_range,
+        }
     }
 
     /// Half the beam width, rad.
@@ -457,9 +485,18 @@ impl SonarModel {
         };
         for i in 0..self.rays.max(1) {
             let a = self.sub_ray(tx.bearing, i);
-            let Some(hit) = world.surface_hit(tx.position, a, self.max_range, t) else {
+            let Some(mut hit) = world.surface_hit(tx.position, a, self.max_range, t) else {
                 continue;
             };
+            if let Some(cell) = hit.raster {
+                // A map's raster: its cell faces are not the surface. The surface's normal is
+                // the raster's smoothed over a few cells; its corners are the raster's.
+                let n = world
+                    .smoothed_normal(hit.point, RASTER_SMOOTHING * cell, t)
+                    .unwrap_or(hit.normal);
+                hit.normal = n;
+                hit.corner = None;
+            }
             let off_tx = angle_diff(tx.bearing, a);
             if self.echo_model == EchoModel::Nearest {
                 out.push(hit.distance);
@@ -549,6 +586,10 @@ impl SonarModel {
                     }
                 }
             }
+            // Whatever else it does, the surface scatters a little back: heard near by.
+            if let Some(r) = heard(hit.point, hit.distance, self.diffuse_strength) {
+                out.push(r);
+            }
         }
     }
 
@@ -595,8 +636,11 @@ impl SonarModel {
             return None;
         }
         // In sight: the ray towards the point meets the same surface there.
-        let seen = world.surface_hit(tx.position, bearing, dist + 0.02, t)?;
-        if (seen.distance - dist).abs() > 0.01 || seen.obstacle != hit.obstacle {
+        // (On a raster, any of its cells, within a cell: the raster's boxes are one surface.)
+        let slack = hit.raster.map_or(0.01, |c| c.max(0.01));
+        let seen = world.surface_hit(tx.position, bearing, dist + 2.0 * slack, t)?;
+        let same = seen.obstacle == hit.obstacle || (seen.raster.is_some() && hit.raster.is_some());
+        if (seen.distance - dist).abs() > slack || !same {
             return None;
         }
         let back = point - rx.position;
@@ -1138,5 +1182,39 @@ mod tests {
             }
             assert_eq!(a, b);
         }
+    }
+
+    #[test]
+    fn a_rastered_diagonal_wall_answers_like_the_wall_it_rasterises() {
+        // A wall along y = x drawn as 5 cm cells (a staircase whose faces are all axis
+        // aligned). Seen along its normal it answers; seen 60 degrees off its normal (at 15
+        // degrees to a raster face, which a raster-face model would hear) it is silent.
+        let world = World::from_occupancy(
+            200,
+            200,
+            0.05,
+            crate::math::Pose2::new(-5.0, -5.0, 0.0),
+            |ix, iy| {
+                let (x, y) = (ix as f64, iy as f64);
+                (y - x).abs() <= 2.0
+            },
+        )
+        .unwrap();
+        let m = SonarModel::default();
+        let from = Vec2::new(1.0, -1.0);
+        let normal = deg(135.0);
+        let r = m.measure(&world, from, normal, 0.0, &mut SimRng::new(1));
+        assert!(r.is_some_and(|r| (1.25..1.38).contains(&r)), "{r:?}");
+        assert_eq!(
+            m.measure(&world, from, normal + deg(60.0), 0.0, &mut SimRng::new(1)),
+            None
+        );
+        // The smoothed normal of the raster is the diagonal's (to within 10 degrees; a
+        // raster face's would be 45 degrees off).
+        let n = world
+            .smoothed_normal(Vec2::new(0.1, -0.05), 0.15, 0.0)
+            .unwrap();
+        let off = libm::acos(n.dot(&unit(deg(-45.0))));
+        assert!(off < deg(10.0), "{n:?}: {} degrees", off.to_degrees());
     }
 }

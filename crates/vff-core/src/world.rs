@@ -847,6 +847,7 @@ pub struct Obstacle {
     name: String,
     shapes: Vec<Shape>,
     motion: Motion,
+    raster: Option<f64>,
 }
 
 impl Obstacle {
@@ -856,6 +857,7 @@ impl Obstacle {
             name: String::new(),
             shapes: alloc::vec![shape],
             motion: Motion::Static,
+            raster: None,
         }
     }
 
@@ -874,6 +876,7 @@ impl Obstacle {
             name: String::from(name),
             shapes,
             motion,
+            raster: None,
         })
     }
 
@@ -881,6 +884,19 @@ impl Obstacle {
     pub fn named(mut self, name: &str) -> Self {
         self.name = String::from(name);
         self
+    }
+
+    /// The same obstacle marked as part of a raster (an occupancy map's merged cells of side
+    /// `cell` m): its box faces are the raster's, not the true surface's, which matters to
+    /// the acoustic sensor model (see [`SurfaceHit::raster`]).
+    pub fn rastered(mut self, cell: f64) -> Self {
+        self.raster = Some(cell);
+        self
+    }
+
+    /// The raster cell size (m) if the obstacle is part of an occupancy map's raster.
+    pub fn raster_cell(&self) -> Option<f64> {
+        self.raster
     }
 
     /// The obstacle's name (empty if none was given).
@@ -987,6 +1003,7 @@ fn surface(
         normal: v(normal),
         corner: corner.map(v),
         circle: circle.map(|(c, r)| (v(c), r)),
+        raster: None,
     }
 }
 
@@ -1186,6 +1203,10 @@ pub struct SurfaceHit {
     pub corner: Option<Vec2>,
     /// For a circle, its centre (m) and radius (m).
     pub circle: Option<(Vec2, f64)>,
+    /// The raster cell size (m) when the obstacle hit is part of an occupancy map's raster
+    /// ([`Obstacle::rastered`]): then `normal` is the face of a raster cell, not the true
+    /// surface's, and `corner` a raster corner.
+    pub raster: Option<f64>,
 }
 
 /// The most cells [`World::from_occupancy`] accepts (2^28).
@@ -1304,7 +1325,12 @@ impl World {
         occupied: impl Fn(usize, usize) -> bool,
     ) -> Result<Self, WorldError> {
         let shapes = occupancy_shapes(width, height, resolution, origin, occupied)?;
-        Self::new(shapes.into_iter().map(Obstacle::fixed).collect())
+        Self::new(
+            shapes
+                .into_iter()
+                .map(|s| Obstacle::fixed(s).rastered(resolution))
+                .collect(),
+        )
     }
 
     /// The obstacles, in the order given to [`World::new`].
@@ -1431,7 +1457,40 @@ impl World {
                 }
             }
         }
-        best.filter(|h| h.distance <= max_range)
+        best.filter(|h| h.distance <= max_range).map(|mut h| {
+            h.raster = self.obstacles.get(h.obstacle).and_then(|o| o.raster);
+            h
+        })
+    }
+
+    /// The unit normal of the solid surface near `point` (m) at time `t`, smoothed over a disc
+    /// of `radius` m: from the centroid of the solid part of the disc towards `point` (for a
+    /// flat face exactly its normal; for a raster's staircase the normal of the surface it
+    /// rasterises). `None` if no part or all of the disc is solid. 37 point queries.
+    pub fn smoothed_normal(&self, point: Vec2, radius: f64, t: f64) -> Option<Vec2> {
+        let mut sum = Vec2::zeros();
+        let mut solid = 0usize;
+        let mut total = 0usize;
+        for i in -3i32..=3 {
+            for j in -3i32..=3 {
+                let o = Vec2::new(f64::from(i), f64::from(j)) * (radius / 3.0);
+                if o.norm_squared() > radius * radius * (1.0 + 1e-9) {
+                    continue;
+                }
+                total += 1;
+                if self.contains_point(point + o, t) {
+                    sum += o;
+                    solid += 1;
+                }
+            }
+        }
+        if solid == 0 || solid == total {
+            return None;
+        }
+        let c = sum / solid as f64;
+        let n = -c;
+        let len = n.norm();
+        (len > 0.0).then(|| n / len)
     }
 
     /// Cast `ray` (unit direction) against static and moving primitives.

@@ -76,7 +76,7 @@
 //!               # directions, extrapolated_weight, max_age, targeted_center ("target",
 //!               # "travel")
 //! [safety]      # enabled, deceleration, margin, reaction_time, max_age, obstacle_speed,
-//!               # no_echo_range, echo_margin, occupied_cv
+//!               # no_echo_range, echo_margin, free_range, occupied_cv
 //! [navigator]   # method ("vff", "vfh+")
 //! [vfh]         # sector_width(_deg), window, safety_distance, threshold_low, threshold_high,
 //!               # wide_sectors, mu1, mu2, mu3, speed_density
@@ -1283,6 +1283,7 @@ struct RawSafety {
     obstacle_speed: Option<f64>,
     no_echo_range: Option<f64>,
     echo_margin: Option<f64>,
+    free_range: Option<f64>,
     occupied_cv: Option<i64>,
 }
 
@@ -2006,6 +2007,11 @@ impl RawConfig {
             obstacle_speed: a.obstacle_speed.unwrap_or(da.obstacle_speed),
             no_echo_range: a.no_echo_range.unwrap_or(da.no_echo_range),
             echo_margin: a.echo_margin.unwrap_or(da.echo_margin),
+            // A real SRF-08 hears flat surfaces only near normal incidence: beyond the
+            // diffuse echo's reach (0.6 m at 6 m range) a reading proves nothing free.
+            free_range: a
+                .free_range
+                .unwrap_or(vff_core::sonar::SonarModel::default().diffuse_range()),
             occupied_cv: u8_key("safety.occupied_cv", a.occupied_cv, 1, da.occupied_cv)?,
             robot_radius: radius,
         };
