@@ -55,6 +55,7 @@ _UNSUPPORTED = {
     "controller.slowdown_repulsion": None,
     "vff.force_source": "grid",
     "grid.conical": False,
+    "grid.update": "axis",
     "grid.decay_amount": None,
     "sensor.noise_std": 0.0,
     "sensor.miss_probability": 0.0,

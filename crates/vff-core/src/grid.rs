@@ -20,15 +20,18 @@
 //! ([`CertaintyGrid::update_ray`]): the cell at the measured range gains
 //! [`GridConfig::increment`] (+3 in the paper), every cell the axis crosses in front of it
 //! loses [`GridConfig::decrement`] (-1), and values saturate at `0` and `cv_max` (15). The
-//! optional [`ConicalUpdate`] spreads the same rule over the whole beam, and the optional
-//! [`Decay`] lets old evidence fade with time ([`CertaintyGrid::apply_decay`]).
+//! optional [`ConicalUpdate`] spreads the same rule unweighted over the whole beam, the
+//! optional [`GridUpdate::Cone`] ([`ConeUpdate`]) weights it by the beam pattern
+//! ([`crate::beam`]), and the optional [`Decay`] lets old evidence fade with time
+//! ([`CertaintyGrid::apply_decay`]).
 
 use alloc::vec;
 use alloc::vec::Vec;
 use core::f64::consts::FRAC_PI_2;
 
+use crate::beam;
 use crate::error::{ParamError, positive};
-use crate::math::{Vec2, floor, sin_cos};
+use crate::math::{Vec2, atan2, floor, sin_cos};
 
 /// Largest number of cells a grid may have (`2^26`, 64 MiB of CVs).
 pub const MAX_CELLS: usize = 1 << 26;
@@ -66,6 +69,55 @@ impl Default for ConicalUpdate {
     }
 }
 
+/// How a reading updates the grid (`grid.update` in a scenario or the robot config).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub enum GridUpdate {
+    /// `"axis"`: HIMM along the acoustic axis (the paper), or with [`GridConfig::conical`]
+    /// set the unweighted arc of [`ConicalUpdate`].
+    #[default]
+    Axis,
+    /// `"cone"`: the beam-aware update of [`ConeUpdate`]; excludes [`GridConfig::conical`].
+    Cone(ConeUpdate),
+}
+
+/// Beam-aware ("cone") update, in the spirit of Moravec & Elfes (1985): a reading at range
+/// `r` says "something on the arc at `r`, somewhere in the cone" and "free space before `r`
+/// in the whole cone, as far as a reflector would have answered".
+///
+/// Each cell is classified by its centre, at angle `theta` from the axis and distance `d`
+/// from the sensor, with the beam's two-way gain `g = beam::gain(theta, half_angle)` (in the
+/// cone iff `g > 0`) and the detection range `D = beam::detection_range(theta, half_angle,
+/// max_range, 1.0)` (`max_range` on the axis, half of it at the -6 dB edge); each cell is
+/// touched at most once per reading:
+/// - echo at `r`, on the arc (`|d - r| <= cell_size / 2`): the cell holding the axis point at
+///   `r` gains the full increment; any other arc cell gains `round(increment * g^2)` (3 near
+///   the axis, 1 at the edge with HIMM's +3), but only if its CV is above 0 before the
+///   reading: an echo is most likely from where evidence already is, so new evidence goes
+///   on the axis (HIMM's assumption) and the arc does not smear a post across the beam;
+/// - echo at `r`, inside (`d < r - cell_size / 2` and `d <= D`): lose the decrement; beyond
+///   `D` nothing would have answered at that angle, so the cell is not known to be free;
+/// - no echo: cells in the cone with `d <= D` lose the decrement.
+///
+/// The sensor's own cell counts as inside (its centre may lie behind the sensor) unless it
+/// holds the echo. Only the cells of the sector's bounding box are visited; no allocation.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ConeUpdate {
+    /// The beam's -6 dB half-angle, radians, in `(0, pi/2]`: half of `sensor.beam_width`
+    /// (default 27.5 degrees, the SRF-08's 55 degree beam).
+    pub half_angle: f64,
+}
+
+impl Default for ConeUpdate {
+    fn default() -> Self {
+        Self {
+            half_angle: 27.5_f64.to_radians(),
+        }
+    }
+}
+
+/// Whether an off-axis arc cell of CV 0 is left alone by the cone update (measurement switch).
+const ARC_NEEDS_EVIDENCE: bool = true;
+
 /// Time decay of the grid: obstacles that moved away fade even if no reading clears them.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Decay {
@@ -78,8 +130,8 @@ pub struct Decay {
 /// Parameters of a [`CertaintyGrid`].
 ///
 /// The default is the published VFF setting on a 20 m x 20 m map centred on the world
-/// origin: 10 cm cells, `200 x 200` cells from `(-10, -10)`, CV `0..=15`, HIMM `+3 / -1`, no
-/// conical update, no decay.
+/// origin: 10 cm cells, `200 x 200` cells from `(-10, -10)`, CV `0..=15`, HIMM `+3 / -1`
+/// along the axis, no decay.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct GridConfig {
     /// Side of a square cell, metres, `> 0`.
@@ -96,8 +148,11 @@ pub struct GridConfig {
     pub increment: u8,
     /// CV removed from the cells in front of the echo, `0..=cv_max` (1 in HIMM).
     pub decrement: u8,
-    /// Beam-wide update instead of the acoustic axis only; `None` = axis only (the paper).
+    /// Beam-wide unweighted update instead of the acoustic axis only; `None` = axis only
+    /// (the paper). Only with [`GridUpdate::Axis`].
     pub conical: Option<ConicalUpdate>,
+    /// The update rule: along the axis (the paper, default) or the beam-aware cone.
+    pub update: GridUpdate,
     /// Time decay of all cells; `None` = no decay (the paper).
     pub decay: Option<Decay>,
 }
@@ -113,6 +168,7 @@ impl Default for GridConfig {
             increment: 3,
             decrement: 1,
             conical: None,
+            update: GridUpdate::Axis,
             decay: None,
         }
     }
@@ -181,6 +237,23 @@ impl GridConfig {
             if !(h.is_finite() && h > 0.0 && h <= FRAC_PI_2) {
                 return Err(ParamError::new(
                     "grid.conical.half_angle",
+                    h,
+                    "an angle in (0, pi/2] radians",
+                ));
+            }
+        }
+        if let GridUpdate::Cone(c) = self.update {
+            if let Some(arc) = self.conical {
+                return Err(ParamError::new(
+                    "grid.conical",
+                    arc.half_angle,
+                    "none with grid.update = \"cone\" (the cone update replaces the arc)",
+                ));
+            }
+            let h = c.half_angle;
+            if !(h.is_finite() && h > 0.0 && h <= FRAC_PI_2) {
+                return Err(ParamError::new(
+                    "grid.update.half_angle",
                     h,
                     "an angle in (0, pi/2] radians",
                 ));
@@ -653,7 +726,8 @@ impl CertaintyGrid {
     ///   is not finite and `> 0` changes nothing.
     ///
     /// With [`GridConfig::conical`] set the same rule covers the whole beam (see
-    /// [`ConicalUpdate`]). No allocation.
+    /// [`ConicalUpdate`]); with [`GridUpdate::Cone`] the beam-aware rule of [`ConeUpdate`]
+    /// applies. No allocation.
     pub fn update_ray(&mut self, origin: Vec2, bearing: f64, range: Option<f64>, max_range: f64) {
         if !(max_range.is_finite() && max_range > 0.0) {
             return;
@@ -666,9 +740,12 @@ impl CertaintyGrid {
             Some(r) if r <= max_range => Some(r),
             _ => None,
         };
-        match self.cfg.conical {
-            Some(_) => self.update_cone(origin, bearing, echo, max_range),
-            None => self.update_axis(origin, bearing, echo, max_range),
+        match (self.cfg.update, self.cfg.conical) {
+            (GridUpdate::Cone(cone), _) => {
+                self.update_cone_weighted(cone, origin, bearing, echo, max_range);
+            }
+            (GridUpdate::Axis, Some(_)) => self.update_cone(origin, bearing, echo, max_range),
+            (GridUpdate::Axis, None) => self.update_axis(origin, bearing, echo, max_range),
         }
     }
 
@@ -683,22 +760,22 @@ impl CertaintyGrid {
         }
     }
 
-    /// The conical update: iterate over the cells of the sector's bounding box and classify
-    /// each by its centre (angle to the axis within the half-angle, distance to the sensor).
-    /// The cell containing the axis point at the range is always on the arc and the sensor's
-    /// own cell is always inside, so a narrow cone never misses the echo cell.
-    fn update_cone(&mut self, origin: Vec2, bearing: f64, echo: Option<f64>, max_range: f64) {
+    /// The cells of the bounding box of the sector from `origin` about `bearing` with
+    /// half-angle `half_angle` (whose `cos^2` is `cos2`) out to `reach` metres, clipped to the
+    /// map: inclusive column and row ranges `(x0, x1, y0, y1)`, or `None` when it misses the
+    /// map. The box holds the apex, the two edge end points and every axis-aligned extreme
+    /// point of the arc that lies inside the cone.
+    fn sector_box(
+        &self,
+        origin: Vec2,
+        bearing: f64,
+        half_angle: f64,
+        cos2: f64,
+        reach: f64,
+    ) -> Option<(usize, usize, usize, usize)> {
         let s = self.cfg.cell_size;
-        let half_cell = 0.5 * s;
         let (sin_b, cos_b) = sin_cos(bearing);
         let axis = Vec2::new(cos_b, sin_b);
-        let half_angle = self.cfg.conical.map_or(0.0, |c| c.half_angle);
-        let reach = match echo {
-            Some(r) => r + half_cell,
-            None => max_range,
-        };
-        // Bounding box of the sector: its apex, the two edge end points and every
-        // axis-aligned extreme point of the arc that lies inside the cone.
         let mut lo = origin;
         let mut hi = origin;
         let mut grow = |p: Vec2| {
@@ -716,7 +793,7 @@ impl CertaintyGrid {
             Vec2::new(0.0, -1.0),
         ] {
             let c = axis.dot(&e);
-            if c >= 0.0 && c * c >= self.cone_cos2 {
+            if c >= 0.0 && c * c >= cos2 {
                 grow(origin + e * reach);
             }
         }
@@ -730,12 +807,31 @@ impl CertaintyGrid {
                 None
             }
         };
-        let (Some((x0, x1)), Some((y0, y1))) = (
-            clip(lo.x, hi.x, o.x, self.cfg.width),
-            clip(lo.y, hi.y, o.y, self.cfg.height),
-        ) else {
+        let (x0, x1) = clip(lo.x, hi.x, o.x, self.cfg.width)?;
+        let (y0, y1) = clip(lo.y, hi.y, o.y, self.cfg.height)?;
+        Some((x0, x1, y0, y1))
+    }
+
+    /// The conical update: iterate over the cells of the sector's bounding box and classify
+    /// each by its centre (angle to the axis within the half-angle, distance to the sensor).
+    /// The cell containing the axis point at the range is always on the arc and the sensor's
+    /// own cell is always inside, so a narrow cone never misses the echo cell.
+    fn update_cone(&mut self, origin: Vec2, bearing: f64, echo: Option<f64>, max_range: f64) {
+        let s = self.cfg.cell_size;
+        let half_cell = 0.5 * s;
+        let (sin_b, cos_b) = sin_cos(bearing);
+        let axis = Vec2::new(cos_b, sin_b);
+        let half_angle = self.cfg.conical.map_or(0.0, |c| c.half_angle);
+        let reach = match echo {
+            Some(r) => r + half_cell,
+            None => max_range,
+        };
+        let Some((x0, x1, y0, y1)) =
+            self.sector_box(origin, bearing, half_angle, self.cone_cos2, reach)
+        else {
             return;
         };
+        let o = self.cfg.origin;
         // Linear indices of the always-classified cells (usize::MAX = none).
         let width = self.cfg.width;
         let linear = |c: Option<(usize, usize)>| c.map_or(usize::MAX, |(ix, iy)| iy * width + ix);
@@ -785,6 +881,88 @@ impl CertaintyGrid {
         }
     }
 
+    /// The beam-aware cone update ([`ConeUpdate`]): one pass over the sector's bounding box;
+    /// a cheap `cos^2` test (a hair wider than the cone) skips the cells outside, and the
+    /// beam's gain at each remaining centre decides whether it is in the cone, the arc
+    /// weight and how far a reflector there would have answered.
+    fn update_cone_weighted(
+        &mut self,
+        cone: ConeUpdate,
+        origin: Vec2,
+        bearing: f64,
+        echo: Option<f64>,
+        max_range: f64,
+    ) {
+        let s = self.cfg.cell_size;
+        let half_cell = 0.5 * s;
+        let half = cone.half_angle;
+        let (sin_b, cos_b) = sin_cos(bearing);
+        let axis = Vec2::new(cos_b, sin_b);
+        let wide = (half * (1.0 + 1e-9)).min(FRAC_PI_2);
+        let (_, cos_wide) = sin_cos(wide);
+        let cos2 = cos_wide * cos_wide;
+        let reach = match echo {
+            Some(r) => r + half_cell,
+            None => max_range,
+        };
+        let Some((x0, x1, y0, y1)) = self.sector_box(origin, bearing, wide, cos2, reach) else {
+            return;
+        };
+        let o = self.cfg.origin;
+        let width = self.cfg.width;
+        let linear = |c: Option<(usize, usize)>| c.map_or(usize::MAX, |(ix, iy)| iy * width + ix);
+        let own = linear(self.world_to_cell(origin));
+        let hit = linear(echo.and_then(|r| self.world_to_cell(origin + axis * r)));
+        // Squared radii: the arc is `arc_in2 <= d2 <= arc_out2`; inside is `d2 < inner2`.
+        let (arc_in2, arc_out2, inner2) = match echo {
+            Some(r) => {
+                let inner = r - half_cell;
+                let inner2 = if inner > 0.0 { inner * inner } else { 0.0 };
+                (inner2, (r + half_cell) * (r + half_cell), inner2)
+            }
+            None => (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY),
+        };
+        let (inc, dec, max) = (self.cfg.increment, self.cfg.decrement, self.cfg.cv_max);
+        for iy in y0..=y1 {
+            let vy = o.y + (iy as f64 + 0.5) * s - origin.y;
+            let row_start = iy * width;
+            let Some(row) = self.cells.get_mut(row_start + x0..=row_start + x1) else {
+                return;
+            };
+            for (k, c) in row.iter_mut().enumerate() {
+                let idx = row_start + x0 + k;
+                let v = *c;
+                if idx == hit {
+                    *c = v.saturating_add(inc).min(max);
+                    continue;
+                }
+                let vx = o.x + ((x0 + k) as f64 + 0.5) * s - origin.x;
+                let d2 = vx * vx + vy * vy;
+                let dot = vx * axis.x + vy * axis.y;
+                let gain = if dot >= 0.0 && dot * dot >= cos2 * d2 {
+                    let cross = axis.x * vy - axis.y * vx;
+                    beam::gain(atan2(cross.abs(), dot), half)
+                } else {
+                    0.0
+                };
+                if gain > 0.0 && d2 >= arc_in2 && d2 <= arc_out2 {
+                    // Off the axis, new evidence only where evidence already is.
+                    if v > 0 || !ARC_NEEDS_EVIDENCE {
+                        let w = gain * gain;
+                        let add = libm::round(f64::from(inc) * w) as u8;
+                        *c = v.saturating_add(add).min(max);
+                    }
+                    continue;
+                }
+                let reach = max_range * gain;
+                let cleared = gain > 0.0 && d2 < inner2 && d2 <= reach * reach;
+                if cleared || idx == own {
+                    *c = v.saturating_sub(dec);
+                }
+            }
+        }
+    }
+
     /// Let old evidence fade: subtract [`Decay::amount`] from every nonzero cell (saturating
     /// at 0) once per whole [`Decay::interval`] elapsed since the last decay, `now` in
     /// seconds. The first call only starts the decay clock; a `now` earlier than the last
@@ -827,7 +1005,7 @@ impl CertaintyGrid {
 mod tests {
     use super::*;
     use alloc::vec::Vec;
-    use core::f64::consts::{FRAC_PI_4, PI, SQRT_2};
+    use core::f64::consts::{FRAC_PI_2, FRAC_PI_4, PI, SQRT_2};
     use proptest::prelude::*;
 
     /// A 10 x 10 grid of 1 m cells from the world origin: cell (i, j) is [i, i+1) x [j, j+1).
@@ -1419,6 +1597,187 @@ mod tests {
         // The own cell is cleared; nothing else of the beam is in the map.
         assert_eq!(g.cv(0, 20), 4);
         assert!(g.occupied_count() > 0);
+    }
+
+    /// A 21 x 21 grid of 1 m cells, every CV `cv`, with the beam-aware cone update of
+    /// `half_angle_deg`.
+    fn beam_grid(half_angle_deg: f64, cv: u8) -> CertaintyGrid {
+        let mut g = CertaintyGrid::new(GridConfig {
+            cell_size: 1.0,
+            width: 21,
+            height: 21,
+            origin: Vec2::zeros(),
+            update: GridUpdate::Cone(ConeUpdate {
+                half_angle: half_angle_deg.to_radians(),
+            }),
+            ..GridConfig::default()
+        })
+        .unwrap();
+        for iy in 0..21 {
+            for ix in 0..21 {
+                g.set_cv(ix, iy, cv);
+            }
+        }
+        g
+    }
+
+    /// The cells whose CV differs from `base`, as offsets from cell (10, 10), sorted.
+    fn changed_about_centre(g: &CertaintyGrid, base: u8) -> Vec<(i64, i64, u8)> {
+        let mut cells: Vec<_> = changed(g, base)
+            .into_iter()
+            .map(|c| (c.0 as i64 - 10, c.1 as i64 - 10, c.2))
+            .collect();
+        cells.sort();
+        cells
+    }
+
+    #[test]
+    fn cone_echo_weights_the_arc_by_the_beam() {
+        // Sensor at the centre of cell (10, 10), beam along +x, half-angle 30 degrees, echo at
+        // 5 m. The arc (4.5 <= d <= 5.5 in the cone) is (5, 0), (5, +-1) at 11.3 degrees and
+        // (5, +-2) at 21.8 degrees: gain^2 = 1, 0.82, 0.48, so +3, +2 and +1.
+        let mut g = beam_grid(30.0, 5);
+        g.update_ray(Vec2::new(10.5, 10.5), 0.0, Some(5.0), 8.0);
+        let arc: Vec<_> = changed_about_centre(&g, 5)
+            .into_iter()
+            .filter(|c| c.2 > 5)
+            .collect();
+        assert_eq!(
+            arc,
+            [(5, -2, 6), (5, -1, 7), (5, 0, 8), (5, 1, 7), (5, 2, 6)]
+        );
+    }
+
+    #[test]
+    fn cone_echo_clears_the_inside_only_within_the_detection_range() {
+        // Inside the cone before 4.5 m: (0..=4, 0), (2..=4, +-1) and (4, +-2). With an 8 m
+        // reach all are within the detection range (at (4, 2), 26.6 degrees off the axis, a
+        // reflector answers out to 8 * 0.58 = 4.65 m > 4.47 m).
+        let inside = |max_range: f64| {
+            let mut g = beam_grid(30.0, 5);
+            g.update_ray(Vec2::new(10.5, 10.5), 0.0, Some(5.0), max_range);
+            changed_about_centre(&g, 5)
+                .into_iter()
+                .filter(|c| c.2 < 5)
+                .map(|c| (c.0, c.1))
+                .collect::<Vec<_>>()
+        };
+        let near = [
+            (0, 0),
+            (1, 0),
+            (2, -1),
+            (2, 0),
+            (2, 1),
+            (3, -1),
+            (3, 0),
+            (3, 1),
+            (4, -1),
+            (4, 0),
+            (4, 1),
+        ];
+        let mut all = near.to_vec();
+        all.extend([(4, -2), (4, 2)]);
+        all.sort();
+        assert_eq!(inside(8.0), all);
+        // With a 6 m reach a reflector at (4, 2) answers only out to 3.49 m: not known free.
+        assert_eq!(inside(6.0), near);
+    }
+
+    #[test]
+    fn cone_echo_adds_evidence_off_the_axis_only_where_some_is() {
+        // An empty grid but for (5, 1): the echo at 5 m raises the axis cell (5, 0) by the
+        // full increment and (5, 1) by its weight; the empty arc cells stay empty.
+        let mut g = beam_grid(30.0, 0);
+        g.set_cv(15, 11, 4);
+        g.update_ray(Vec2::new(10.5, 10.5), 0.0, Some(5.0), 8.0);
+        assert_eq!(changed_about_centre(&g, 0), [(5, 0, 3), (5, 1, 6)]);
+    }
+
+    #[test]
+    fn cone_echo_off_the_cell_centres_still_marks_the_axis_cell() {
+        // A cone narrower than a cell holds no cell centre on the arc but the axis cell's.
+        let mut g = beam_grid(0.5, 0);
+        g.update_ray(Vec2::new(10.2, 10.7), 0.3, Some(4.0), 6.0);
+        let hit = g
+            .world_to_cell(Vec2::new(10.2, 10.7) + crate::math::unit(0.3) * 4.0)
+            .unwrap();
+        assert_eq!(g.cv(hit.0, hit.1), 3);
+        assert_eq!(g.occupied_count(), 1);
+    }
+
+    #[test]
+    fn cone_no_echo_clears_to_max_range_on_the_axis_and_half_of_it_at_the_edge() {
+        // Half-angle 45 degrees, so the diagonal cells (k, k) lie on the -6 dB edge, where a
+        // reflector answers out to 8 / 2 = 4 m: (2, 2) at 2.83 m is cleared, (3, 3) at
+        // 4.24 m is not. On the axis (8, 0) at 8 m is cleared, (9, 0) is not.
+        let mut g = beam_grid(45.0, 5);
+        g.update_ray(Vec2::new(10.5, 10.5), 0.0, None, 8.0);
+        let cv = |i: i64, j: i64| g.cv((10 + i) as usize, (10 + j) as usize);
+        assert_eq!((cv(0, 0), cv(8, 0), cv(9, 0)), (4, 4, 5));
+        assert_eq!((cv(1, 1), cv(2, 2), cv(3, 3)), (4, 4, 5));
+        assert_eq!((cv(2, -2), cv(3, -3)), (4, 5));
+        // Outside the cone and behind the sensor nothing changes.
+        assert_eq!((cv(2, 3), cv(-1, 0), cv(0, 1)), (5, 5, 5));
+        // Nothing is raised, and every lowered cell lies in the cone within the reach.
+        for (i, j, v) in changed_about_centre(&g, 5) {
+            assert_eq!(v, 4);
+            let (x, y) = (i as f64, j as f64);
+            assert!(i >= 0 && j.abs() <= i && x.hypot(y) <= 8.0, "({i}, {j})");
+        }
+    }
+
+    #[test]
+    fn cone_update_near_the_map_edge_is_clipped_and_clears_the_own_cell() {
+        let mut g = beam_grid(27.5, 5);
+        // From the top-left corner cell pointing out of the map: only the own cell changes.
+        g.update_ray(Vec2::new(0.5, 20.5), 3.0 * FRAC_PI_4, Some(5.0), 6.0);
+        assert_eq!(changed(&g, 5), [(0, 20, 4)]);
+        // From outside the map nothing is in reach.
+        g.update_ray(Vec2::new(-30.0, -30.0), PI, Some(5.0), 6.0);
+        assert_eq!(changed(&g, 5), [(0, 20, 4)]);
+        // Near the right edge, the beam half out of the map: the arc at 3 m is clipped.
+        let mut g = beam_grid(27.5, 5);
+        g.update_ray(Vec2::new(18.5, 10.5), 0.0, Some(3.0), 6.0);
+        assert!(changed(&g, 5).iter().all(|c| c.0 >= 18));
+        assert_eq!(g.cv(20, 10), 4);
+        // A sensor near its cell's far edge: the own cell's centre lies behind it, and the
+        // cell is cleared anyway.
+        let mut g = beam_grid(27.5, 5);
+        g.update_ray(Vec2::new(10.95, 10.5), 0.0, Some(3.0), 6.0);
+        assert_eq!(g.cv(10, 10), 4);
+        assert_eq!(g.cv(13, 10), 8);
+    }
+
+    #[test]
+    fn cone_update_excludes_the_arc_and_checks_its_half_angle() {
+        let d = GridConfig::default();
+        let name = |c: GridConfig| CertaintyGrid::new(c).unwrap_err().name;
+        let cone = |h| GridUpdate::Cone(ConeUpdate { half_angle: h });
+        assert_eq!(d.update, GridUpdate::Axis);
+        assert_eq!(
+            name(GridConfig {
+                update: cone(0.4),
+                conical: Some(ConicalUpdate::default()),
+                ..d
+            }),
+            "grid.conical"
+        );
+        for h in [0.0, -0.1, 1.6, f64::NAN] {
+            assert_eq!(
+                name(GridConfig {
+                    update: cone(h),
+                    ..d
+                }),
+                "grid.update.half_angle"
+            );
+        }
+        assert!(
+            CertaintyGrid::new(GridConfig {
+                update: cone(FRAC_PI_2),
+                ..d
+            })
+            .is_ok()
+        );
     }
 
     proptest! {

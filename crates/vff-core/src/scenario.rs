@@ -50,7 +50,7 @@ use toml::de::{DeTable, DeValue};
 use crate::control::{ControllerParams, ObstacleSlowdown};
 use crate::error::{ParamError, positive};
 use crate::escape::{EscapeConfig, EscapeMode};
-use crate::grid::{ConicalUpdate, Decay, GridConfig};
+use crate::grid::{ConeUpdate, ConicalUpdate, Decay, GridConfig, GridUpdate};
 use crate::math::{Pose2, Vec2};
 use crate::navigator::{Method, NavigatorConfig, SensorLayoutConfig};
 use crate::readings::ReadingConfig;
@@ -480,6 +480,32 @@ pub enum ConicalSetting {
     HalfAngle(f64),
 }
 
+/// `grid.update` as written.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum GridUpdateName {
+    /// `"axis"`: HIMM along the acoustic axis (the paper); with `grid.conical`, the
+    /// unweighted arc.
+    Axis,
+    /// `"cone"`: the beam-aware update over the whole cone ([`crate::grid::ConeUpdate`]).
+    Cone,
+}
+
+/// The grid update a sensor of `kind` gets when `grid.update` is not given: `"axis"` for all
+/// three kinds for now. The ideal sensor's exact rays keep the paper's axis update whatever
+/// the sonar's default becomes.
+///
+/// ```
+/// use vff_core::scenario::{GridUpdateName, SensorKindName, default_grid_update};
+/// assert_eq!(default_grid_update(SensorKindName::Ideal), GridUpdateName::Axis);
+/// ```
+pub fn default_grid_update(kind: SensorKindName) -> GridUpdateName {
+    match kind {
+        SensorKindName::Rotating | SensorKindName::Ring => GridUpdateName::Axis,
+        SensorKindName::Ideal => GridUpdateName::Axis,
+    }
+}
+
 /// `[grid]`: the certainty grid.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -515,6 +541,10 @@ pub struct GridSection {
     /// Conical update with this half-angle in degrees.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub conical_deg: Option<f64>,
+    /// The update rule: `"axis"` or `"cone"` (half-angle `sensor.beam_width / 2`). Default:
+    /// [`default_grid_update`] of `sensor.kind`. `"cone"` excludes `conical`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub update: Option<GridUpdateName>,
     /// CV removed per decay interval; giving it (or `decay_interval`) enables decay.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub decay_amount: Option<i64>,
@@ -1092,6 +1122,7 @@ const GRID: &[Field] = &[
     f("margin", Ty::Num),
     f("conical", Ty::NumOrBool),
     f("conical_deg", Ty::Num),
+    f("update", Ty::Choice(&["axis", "cone"])),
     f("decay_amount", Ty::Int),
     f("decay_interval", Ty::Num),
 ];
@@ -1837,6 +1868,7 @@ impl Scenario {
                     "grid.conical".to_owned()
                 }
             }
+            "grid.update.half_angle" => self.written_key("sensor.beam_width"),
             "grid.decay.amount" => "grid.decay_amount".to_owned(),
             "grid.decay.interval" => "grid.decay_interval".to_owned(),
             "grid.origin.x" | "grid.origin.y" => "grid.origin".to_owned(),
@@ -2151,7 +2183,7 @@ impl Scenario {
         // World.
         let world = self.build_world(map)?;
         // Grid.
-        let grid = self.build_grid(&world, start.position(), target)?;
+        let grid = self.build_grid(&world, start.position(), target, &sonar)?;
         let continuous = sim.mode == SimMode::Continuous;
         let (safety, escape) = self.build_safety_escape(radius, continuous)?;
         let h = &self.vfh;
@@ -2307,6 +2339,7 @@ impl Scenario {
         world: &World,
         start: Vec2,
         target: Vec2,
+        sonar: &SonarModel,
     ) -> Result<GridConfig, ScenarioError> {
         let g = &self.grid;
         let gd = GridConfig::default();
@@ -2358,6 +2391,36 @@ impl Scenario {
                 half_angle: d.to_radians(),
             }),
         };
+        let kind = self.sensor.kind.unwrap_or(SensorKindName::Rotating);
+        let update = match g.update.unwrap_or_else(|| default_grid_update(kind)) {
+            GridUpdateName::Axis => GridUpdate::Axis,
+            GridUpdateName::Cone => {
+                if g.update.is_some() && (g.conical.is_some() || g.conical_deg.is_some()) {
+                    let arc = if g.conical_deg.is_some() {
+                        "grid.conical_deg"
+                    } else {
+                        "grid.conical"
+                    };
+                    return Err(self.error_at(
+                        "grid.update",
+                        None,
+                        ScenarioErrorKind::Conflict,
+                        format!(
+                            "give either grid.update = \"cone\" or `{arc}` (the old unweighted \
+                             arc), not both"
+                        ),
+                    ));
+                }
+                if conical.is_some() {
+                    // A default of "cone" gives way to the arc the file asks for.
+                    GridUpdate::Axis
+                } else {
+                    GridUpdate::Cone(ConeUpdate {
+                        half_angle: 0.5 * sonar.beam_width,
+                    })
+                }
+            }
+        };
         let decay = if g.decay_amount.is_some() || g.decay_interval.is_some() {
             let (Some(_), Some(interval)) = (g.decay_amount, g.decay_interval) else {
                 let missing = if g.decay_amount.is_none() {
@@ -2393,6 +2456,7 @@ impl Scenario {
             increment: self.u8_of("grid.increment", g.increment, gd.increment)?,
             decrement: self.u8_of("grid.decrement", g.decrement, gd.decrement)?,
             conical,
+            update,
             decay,
         };
         cfg.validate().map_err(|e| {
@@ -3364,6 +3428,82 @@ shapes = [{ kind = "segment", from = [2.0, -2.0], to = [2.5, -2.0] },
         let s = setup_of("[target]\nposition = [2, 0]\n[schedule]\nfull_step_deg = 45\n[grid]\nconical_deg = 20\n").unwrap();
         assert!((s.navigator.schedule.full_step - core::f64::consts::FRAC_PI_4).abs() < 1e-15);
         assert!((s.navigator.grid.conical.unwrap().half_angle - 20f64.to_radians()).abs() < 1e-15);
+    }
+
+    #[test]
+    fn grid_update_cone_takes_half_the_beam_width() {
+        let s = setup_of("[target]\nposition = [2, 0]\n[grid]\nupdate = \"cone\"\n").unwrap();
+        assert_eq!(
+            s.navigator.grid.update,
+            GridUpdate::Cone(ConeUpdate {
+                half_angle: 0.5 * SonarModel::default().beam_width
+            })
+        );
+        assert_eq!(s.navigator.grid.conical, None);
+        let s = setup_of(
+            "[target]\nposition = [2, 0]\n[sensor]\nkind = \"ring\"\nbeam_width_deg = 40\n[grid]\nupdate = \"cone\"\n",
+        )
+        .unwrap();
+        let GridUpdate::Cone(c) = s.navigator.grid.update else {
+            panic!("expected the cone update");
+        };
+        assert!((c.half_angle - 20f64.to_radians()).abs() < 1e-15);
+        let s = setup_of("[target]\nposition = [2, 0]\n[grid]\nupdate = \"axis\"\n").unwrap();
+        assert_eq!(s.navigator.grid.update, GridUpdate::Axis);
+        // As an override, and a value that is neither.
+        let mut sc = parse(MIN).unwrap();
+        sc.set_override("grid.update", "\"cone\"").unwrap();
+        assert!(matches!(
+            sc.to_setup().unwrap().navigator.grid.update,
+            GridUpdate::Cone(_)
+        ));
+        let e = parse("[target]\nposition = [2, 0]\n[grid]\nupdate = \"arc\"\n").unwrap_err();
+        assert_eq!((e.key.as_str(), e.line), ("grid.update", Some(4)));
+        assert!(e.to_string().contains("\"axis\""), "{e}");
+    }
+
+    #[test]
+    fn grid_update_cone_with_conical_is_an_error_naming_both() {
+        for arc in ["conical = true", "conical = false", "conical_deg = 20"] {
+            let text = format!("[target]\nposition = [2, 0]\n[grid]\nupdate = \"cone\"\n{arc}\n");
+            let e = setup_of(&text).unwrap_err();
+            assert_eq!(e.kind, ScenarioErrorKind::Conflict, "{arc}");
+            assert_eq!((e.key.as_str(), e.line), ("grid.update", Some(4)), "{arc}");
+            let msg = e.to_string();
+            let key = arc.split(' ').next().unwrap();
+            assert!(
+                msg.contains("grid.update") && msg.contains(&format!("grid.{key}")),
+                "{msg}"
+            );
+        }
+        // "axis" with the arc is today's conical update.
+        let s =
+            setup_of("[target]\nposition = [2, 0]\n[grid]\nupdate = \"axis\"\nconical = true\n")
+                .unwrap();
+        assert_eq!(s.navigator.grid.update, GridUpdate::Axis);
+        assert!(s.navigator.grid.conical.is_some());
+    }
+
+    #[test]
+    fn grid_update_defaults_per_sensor_kind_and_the_ideal_sensor_keeps_the_axis() {
+        for kind in [
+            SensorKindName::Rotating,
+            SensorKindName::Ring,
+            SensorKindName::Ideal,
+        ] {
+            assert_eq!(default_grid_update(kind), GridUpdateName::Axis, "{kind:?}");
+        }
+        for kind in ["rotating", "ring", "ideal"] {
+            let text = format!("[target]\nposition = [2, 0]\n[sensor]\nkind = \"{kind}\"\n");
+            let s = setup_of(&text).unwrap();
+            assert_eq!(s.navigator.grid.update, GridUpdate::Axis, "{kind}");
+        }
+        // The user may still ask for the cone with exact rays.
+        let s = setup_of(
+            "[target]\nposition = [2, 0]\n[sensor]\nkind = \"ideal\"\n[grid]\nupdate = \"cone\"\n",
+        )
+        .unwrap();
+        assert!(matches!(s.navigator.grid.update, GridUpdate::Cone(_)));
     }
 
     #[test]

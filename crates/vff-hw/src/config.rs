@@ -67,7 +67,8 @@
 //! chip = "/dev/gpiochip0"
 //!
 //! [grid]        # cell_size, width, height, origin, cv_max, increment, decrement,
-//!               # conical (bool or rad) / conical_deg, decay_amount, decay_interval
+//!               # conical (bool or rad) / conical_deg, update ("axis", "cone"),
+//!               # decay_amount, decay_interval
 //! [vff]         # fcr, fct, window, min_distance, force_source ("grid", "readings", "both"),
 //!               # goal_repulsion_distance
 //! [controller]  # k1, k2, v_max, omega_max, goal_tolerance, steer_filter_tau, turn_slowdown,
@@ -105,7 +106,7 @@ use toml::de::{DeTable, DeValue};
 use vff_core::ParamError;
 use vff_core::control::{ControllerParams, ObstacleSlowdown};
 use vff_core::escape::{EscapeConfig, EscapeMode};
-use vff_core::grid::{ConicalUpdate, Decay, GridConfig};
+use vff_core::grid::{ConeUpdate, ConicalUpdate, Decay, GridConfig, GridUpdate};
 use vff_core::math::{Pose2, Vec2};
 use vff_core::navigator::{Method, NavigatorConfig, SensorLayoutConfig};
 use vff_core::readings::ReadingConfig;
@@ -454,6 +455,10 @@ impl Config {
             // The SRF-08's cone: 55 degrees wide.
             beam_half_angle: 27.5f64.to_radians(),
         };
+        // The cone update's half-angle is the sensor's.
+        if let GridUpdate::Cone(cone) = &mut n.grid.update {
+            cone.half_angle = n.layout.beam_half_angle;
+        }
         n.set_robot_radius(self.robot.radius);
         n
     }
@@ -1029,6 +1034,7 @@ impl fmt::Display for KeyError {
 fn config_key(name: &str) -> &str {
     match name {
         "grid.conical.half_angle" => "grid.conical",
+        "grid.update.half_angle" => "grid.update",
         "grid.decay.amount" => "grid.decay_amount",
         "grid.decay.interval" => "grid.decay_interval",
         "grid.origin.x" | "grid.origin.y" => "grid.origin",
@@ -1408,6 +1414,7 @@ struct RawGrid {
     decrement: Option<i64>,
     conical: Option<ConicalSetting>,
     conical_deg: Option<f64>,
+    update: Option<String>,
     decay_amount: Option<i64>,
     decay_interval: Option<f64>,
 }
@@ -1870,6 +1877,36 @@ impl RawConfig {
             }),
             (None, None) => dg.conical,
         };
+        let update = match g.update.as_deref() {
+            Some(u) => {
+                let update = choice(
+                    "grid.update",
+                    u,
+                    &[
+                        ("axis", GridUpdate::Axis),
+                        // The half-angle is the sensor's, set in `Config::navigator_config`.
+                        ("cone", GridUpdate::Cone(ConeUpdate::default())),
+                    ],
+                )?;
+                if update != GridUpdate::Axis && (g.conical.is_some() || g.conical_deg.is_some()) {
+                    let arc = if g.conical_deg.is_some() {
+                        "grid.conical_deg"
+                    } else {
+                        "grid.conical"
+                    };
+                    return Err(KeyError {
+                        key: "grid.update".to_owned(),
+                        value: format!("\"{u}\""),
+                        message: format!(
+                            "give either grid.update = \"cone\" or `{arc}` (the old unweighted \
+                             arc), not both"
+                        ),
+                    });
+                }
+                update
+            }
+            None => dg.update,
+        };
         let decay = match (g.decay_amount, g.decay_interval) {
             (None, None) => dg.decay,
             (Some(a), Some(i)) => Some(Decay {
@@ -1904,6 +1941,7 @@ impl RawConfig {
             increment: u8_key("grid.increment", g.increment, 1, dg.increment)?,
             decrement: u8_key("grid.decrement", g.decrement, 0, dg.decrement)?,
             conical,
+            update,
             decay,
         };
 
@@ -2237,6 +2275,38 @@ mod tests {
         assert_eq!(e.key, "controller.v_max");
         let e = err("[grid]\ndecay_amount = 2\n");
         assert_eq!(e.key, "grid.decay_interval");
+    }
+
+    #[test]
+    fn grid_update_is_parsed_and_the_cone_takes_the_sensor_half_angle() {
+        let c = Config::from_toml_str("", "robot.toml").unwrap();
+        assert_eq!(c.navigator.grid.update, GridUpdate::Axis);
+        let c = Config::from_toml_str("[grid]\nupdate = \"axis\"\n", "robot.toml").unwrap();
+        assert_eq!(c.navigator_config().grid.update, GridUpdate::Axis);
+        let c = Config::from_toml_str("[grid]\nupdate = \"cone\"\n", "robot.toml").unwrap();
+        let n = c.navigator_config();
+        assert_eq!(
+            n.grid.update,
+            GridUpdate::Cone(ConeUpdate {
+                half_angle: n.layout.beam_half_angle
+            })
+        );
+        let e = err("[grid]\nupdate = \"arc\"\n");
+        assert_eq!(
+            (e.key.as_str(), e.value.as_deref(), e.line),
+            ("grid.update", Some("\"arc\""), Some(2))
+        );
+        assert!(e.message.contains("\"axis\", \"cone\""), "{e}");
+        for arc in ["conical = true", "conical_deg = 20"] {
+            let e = err(&format!("[grid]\nupdate = \"cone\"\n{arc}\n"));
+            let key = arc.split(' ').next().unwrap();
+            assert_eq!(e.key, "grid.update", "{arc}");
+            assert!(e.message.contains(&format!("grid.{key}")), "{e}");
+        }
+        // "axis" with the arc is the old conical update.
+        let c = Config::from_toml_str("[grid]\nupdate = \"axis\"\nconical = true\n", "robot.toml")
+            .unwrap();
+        assert!(c.navigator.grid.conical.is_some());
     }
 
     #[test]
