@@ -434,7 +434,7 @@ pub struct SensorSection {
     /// Relative strength of an edge's echo, in [0, 1]. Default 0.25.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub edge_strength: Option<f64>,
-    /// Relative strength of the diffuse echo every surface gives, in [0, 1]. Default 0.1.
+    /// Relative strength of the diffuse echo every surface gives, in [0, 1]. Default 0.25.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub diffuse_strength: Option<f64>,
     /// A ring fired in this many interleaved groups. Default 1 (all together).
@@ -525,17 +525,22 @@ pub enum GridUpdateName {
     Cone,
 }
 
-/// The grid update a sensor of `kind` gets when `grid.update` is not given: `"axis"` for all
-/// three kinds for now. The ideal sensor's exact rays keep the paper's axis update whatever
-/// the sonar's default becomes.
+/// The grid update a sensor of `kind` gets when `grid.update` is not given: `"cone"` for the
+/// two sonars (the rotating one and the ring, whose beam is 55 degrees wide), `"axis"` for
+/// the ideal sensor's exact rays (the paper's update).
 ///
 /// ```
 /// use vff_core::scenario::{GridUpdateName, SensorKindName, default_grid_update};
 /// assert_eq!(default_grid_update(SensorKindName::Ideal), GridUpdateName::Axis);
+/// assert_eq!(default_grid_update(SensorKindName::Rotating), GridUpdateName::Cone);
 /// ```
 pub fn default_grid_update(kind: SensorKindName) -> GridUpdateName {
     match kind {
-        SensorKindName::Rotating | SensorKindName::Ring => GridUpdateName::Axis,
+        // Measured on the generated suite (issue 17): with the acoustic sensor the cone
+        // update reaches 0.28 against the axis update's 0.16 for the rotating sonar, and
+        // neither helps the ring (0.02 / 0.00).
+        SensorKindName::Rotating | SensorKindName::Ring => GridUpdateName::Cone,
+        // The ideal sensor's exact rays: the paper's axis update.
         SensorKindName::Ideal => GridUpdateName::Axis,
     }
 }
@@ -2155,6 +2160,8 @@ impl Scenario {
                 sd.firing_groups,
             )?,
         };
+        // The sonar first: the grid's cone update takes half its beam width.
+        sonar.validate().map_err(|e| self.param_error(&e))?;
         if s.firing_groups.is_some() && !matches!(sensor, SensorKind::Ring { .. }) {
             return Err(self.error_at(
                 "sensor.firing_groups",
@@ -3575,18 +3582,25 @@ shapes = [{ kind = "segment", from = [2.0, -2.0], to = [2.5, -2.0] },
 
     #[test]
     fn grid_update_defaults_per_sensor_kind_and_the_ideal_sensor_keeps_the_axis() {
-        for kind in [
-            SensorKindName::Rotating,
-            SensorKindName::Ring,
-            SensorKindName::Ideal,
+        for (kind, update) in [
+            (SensorKindName::Rotating, GridUpdateName::Cone),
+            (SensorKindName::Ring, GridUpdateName::Cone),
+            (SensorKindName::Ideal, GridUpdateName::Axis),
         ] {
-            assert_eq!(default_grid_update(kind), GridUpdateName::Axis, "{kind:?}");
+            assert_eq!(default_grid_update(kind), update, "{kind:?}");
         }
-        for kind in ["rotating", "ring", "ideal"] {
+        for (kind, cone) in [("rotating", true), ("ring", true), ("ideal", false)] {
             let text = format!("[target]\nposition = [2, 0]\n[sensor]\nkind = \"{kind}\"\n");
             let s = setup_of(&text).unwrap();
-            assert_eq!(s.navigator.grid.update, GridUpdate::Axis, "{kind}");
+            assert_eq!(
+                matches!(s.navigator.grid.update, GridUpdate::Cone(_)),
+                cone,
+                "{kind}"
+            );
         }
+        // The sonars' cone takes half the beam; "axis" gives the paper's update back.
+        let s = setup_of("[target]\nposition = [2, 0]\n[grid]\nupdate = \"axis\"\n").unwrap();
+        assert_eq!(s.navigator.grid.update, GridUpdate::Axis);
         // The user may still ask for the cone with exact rays.
         let s = setup_of(
             "[target]\nposition = [2, 0]\n[sensor]\nkind = \"ideal\"\n[grid]\nupdate = \"cone\"\n",

@@ -174,8 +174,10 @@ pub struct SonarModel {
     pub edge_strength: f64,
     /// Relative strength of the diffuse echo that every surface gives whatever its angle
     /// (acoustic model), in `[0, 1]`: no real wall is a perfect mirror, so near by even a
-    /// grazing wall answers. Default 0.1: out to 0.6 m on the axis at the default range
-    /// (our choice; see [`SonarModel::diffuse_range`]).
+    /// grazing wall answers. Default 0.25, as strong as an edge: out to 1.5 m on the axis at
+    /// the default range (a model choice, measured on the generated suite among 0.1, 0.17
+    /// and 0.25: it is also how far the safety governor trusts a reading, and 0.6 m leaves a
+    /// robot of 0.2 m radius no room to move; see [`SonarModel::diffuse_range`]).
     pub diffuse_strength: f64,
     /// For a ring of sonars: fire them in this many interleaved groups, one group per
     /// ranging time (sonar `i` in group `i mod firing_groups`), `>= 1`. Default 1: all
@@ -279,7 +281,7 @@ impl Default for SonarModel {
             echo_model: EchoModel::Acoustic,
             critical_angle: 10f64.to_radians(),
             edge_strength: 0.25,
-            diffuse_strength: 0.1,
+            diffuse_strength: 0.25,
             firing_groups: 1,
         }
     }

@@ -432,10 +432,20 @@ impl Default for Config {
                 },
             },
             gpio_chip: "/dev/gpiochip0".to_owned(),
-            navigator: NavigatorConfig::default(),
+            navigator: robot_navigator_default(),
             looping: LoopConfig::default(),
         }
     }
+}
+
+/// The navigator's defaults on the robot: the library's, with what a real rotating SRF-08
+/// needs (as the simulator gives its rotating sonar): the cone update of the grid, and the
+/// safety governor trusting a reading only as far as the diffuse echo reaches.
+fn robot_navigator_default() -> NavigatorConfig {
+    let mut n = NavigatorConfig::default();
+    n.grid.update = GridUpdate::Cone(ConeUpdate::default());
+    n.safety.free_range = vff_core::sonar::SonarModel::default().diffuse_range();
+    n
 }
 
 impl Config {
@@ -1906,7 +1916,10 @@ impl RawConfig {
                 }
                 update
             }
-            None => dg.update,
+            // The rotating SRF-08's default, as in the simulator: the cone update, unless the
+            // old arc is asked for.
+            None if g.conical.is_some() || g.conical_deg.is_some() => GridUpdate::Axis,
+            None => GridUpdate::Cone(ConeUpdate::default()),
         };
         let decay = match (g.decay_amount, g.decay_interval) {
             (None, None) => dg.decay,
@@ -2046,7 +2059,7 @@ impl RawConfig {
             no_echo_range: a.no_echo_range.unwrap_or(da.no_echo_range),
             echo_margin: a.echo_margin.unwrap_or(da.echo_margin),
             // A real SRF-08 hears flat surfaces only near normal incidence: beyond the
-            // diffuse echo's reach (0.6 m at 6 m range) a reading proves nothing free.
+            // diffuse echo's reach (1.5 m at 6 m range) a reading proves nothing free.
             free_range: a
                 .free_range
                 .unwrap_or(vff_core::sonar::SonarModel::default().diffuse_range()),
@@ -2285,8 +2298,9 @@ mod tests {
 
     #[test]
     fn grid_update_is_parsed_and_the_cone_takes_the_sensor_half_angle() {
+        // The rotating SRF-08's default is the cone update, as in the simulator.
         let c = Config::from_toml_str("", "robot.toml").unwrap();
-        assert_eq!(c.navigator.grid.update, GridUpdate::Axis);
+        assert!(matches!(c.navigator.grid.update, GridUpdate::Cone(_)));
         let c = Config::from_toml_str("[grid]\nupdate = \"axis\"\n", "robot.toml").unwrap();
         assert_eq!(c.navigator_config().grid.update, GridUpdate::Axis);
         let c = Config::from_toml_str("[grid]\nupdate = \"cone\"\n", "robot.toml").unwrap();
