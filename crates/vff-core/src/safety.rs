@@ -116,7 +116,7 @@ impl SafetyConfig {
         let _ = non_negative("safety.obstacle_speed", self.obstacle_speed)?;
         let _ = positive("safety.no_echo_range", self.no_echo_range)?;
         let _ = non_negative("safety.echo_margin", self.echo_margin)?;
-        if !(self.free_range > 0.0) {
+        if self.free_range.is_nan() || self.free_range <= 0.0 {
             return Err(ParamError::new(
                 "safety.free_range",
                 self.free_range,
