@@ -536,9 +536,11 @@ pub enum GridUpdateName {
 /// ```
 pub fn default_grid_update(kind: SensorKindName) -> GridUpdateName {
     match kind {
-        // Measured on the generated suite (issue 17): with the acoustic sensor the cone
-        // update reaches 0.28 against the axis update's 0.16 for the rotating sonar, and
-        // neither helps the ring (0.02 / 0.00).
+        // Measured on the generated suite (issue 17): with the acoustic sensor and the
+        // governor the cone update reaches 0.28 against the axis update's 0.16 for the
+        // rotating sonar with VFF (0.24 against 0.18 with VFH+); the ring ties (0.00 and
+        // 0.02 either way), and its transducers are the same SRF-08s, so it takes the same
+        // update.
         SensorKindName::Rotating | SensorKindName::Ring => GridUpdateName::Cone,
         // The ideal sensor's exact rays: the paper's axis update.
         SensorKindName::Ideal => GridUpdateName::Axis,

@@ -19,6 +19,9 @@
 //!      at `theta` off the axis with strength `s` is heard only out to
 //!      `max_range * s * gain(theta)` ([`crate::beam::detection_range`]): off the axis it
 //!      takes a nearer or a larger reflector;
+//!    - **diffuse scattering**: no wall is a perfect mirror, so every surface also answers
+//!      weakly whatever its angle (`diffuse_strength`): near by, even a grazing wall is heard
+//!      ([`SonarModel::diffuse_range`]);
 //!
 //!    (Kuc & Siegel 1987, "Physically based simulation model for acoustic sensor robot
 //!    navigation", IEEE PAMI 9(6); Leonard & Durrant-Whyte 1992, "Directed Sonar Sensing for
