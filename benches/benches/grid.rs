@@ -1,6 +1,8 @@
 //! Certainty-grid benchmarks: one HIMM update per iteration (a reading with an echo at 3 m
-//! on a 20 m x 20 m grid of 0.1 m cells), along the acoustic axis and over the beam (conical
-//! update, 27.5 degree half-angle), at a few bearings. Throughput is readings per second.
+//! on a 20 m x 20 m grid of 0.1 m cells), at a few bearings: along the acoustic axis
+//! (`axis`), over the unweighted arc (`conical`, 27.5 degree half-angle) and with the
+//! beam-aware cone update (`beam`, `grid.update = "cone"`, the sonars' default). Throughput is
+//! readings per second.
 
 // Benches run on std; criterion's builder methods return `&mut Self` for chaining.
 #![allow(clippy::std_instead_of_core, unused_results)]
@@ -9,19 +11,20 @@ use std::hint::black_box;
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use vff_core::Vec2;
-use vff_core::grid::{CertaintyGrid, ConicalUpdate, GridConfig};
+use vff_core::grid::{CertaintyGrid, ConeUpdate, ConicalUpdate, GridConfig, GridUpdate};
 
 const BEARINGS_DEG: [f64; 5] = [0.0, 30.0, 45.0, 100.0, -135.0];
 const RANGE: f64 = 3.0;
 const MAX_RANGE: f64 = 6.0;
 
-fn grid(conical: Option<ConicalUpdate>) -> CertaintyGrid {
+fn grid(conical: Option<ConicalUpdate>, update: GridUpdate) -> CertaintyGrid {
     let cfg = GridConfig {
         cell_size: 0.1,
         width: 200,
         height: 200,
         origin: Vec2::new(-10.0, -10.0),
         conical,
+        update,
         ..GridConfig::default()
     };
     match CertaintyGrid::new(cfg) {
@@ -34,9 +37,14 @@ fn himm_update(c: &mut Criterion) {
     let origin = Vec2::new(0.03, -0.02);
     let mut group = c.benchmark_group("himm_update");
     group.throughput(Throughput::Elements(1));
-    for (name, conical) in [("axis", None), ("cone", Some(ConicalUpdate::default()))] {
+    let variants = [
+        ("axis", None, GridUpdate::Axis),
+        ("conical", Some(ConicalUpdate::default()), GridUpdate::Axis),
+        ("beam", None, GridUpdate::Cone(ConeUpdate::default())),
+    ];
+    for (name, conical, update) in variants {
         for deg in BEARINGS_DEG {
-            let mut g = grid(conical);
+            let mut g = grid(conical, update);
             let bearing = deg.to_radians();
             group.bench_with_input(BenchmarkId::new(name, deg), &bearing, |b, &br| {
                 b.iter(|| {
@@ -50,7 +58,7 @@ fn himm_update(c: &mut Criterion) {
                 black_box(g.cells());
             });
         }
-        let mut g = grid(conical);
+        let mut g = grid(conical, update);
         group.bench_function(BenchmarkId::new(format!("{name}_no_echo"), 30.0), |b| {
             b.iter(|| {
                 g.update_ray(

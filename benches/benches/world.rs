@@ -9,6 +9,11 @@
 //! - `world_cone7/<n>`: one reading's cone cast, 7 sub-rays over 55 degrees
 //!   (`World::cone_cast`); throughput 7 rays per iteration.
 //!
+//! - `sonar_reading/<model>/<n>`: one whole simulated SRF-08 reading
+//!   (`SonarModel::measure_echoes`, 15 sub-rays) with the acoustic echo model (specular
+//!   surfaces, edges, corners, diffuse echo) against the nearest-surface model; throughput 1
+//!   reading per iteration.
+//!
 //! Static obstacles sit in a bounding-volume hierarchy, so the cost per ray should grow
 //! roughly with log(n), not n.
 
@@ -19,7 +24,7 @@ use std::hint::black_box;
 
 use criterion::{BenchmarkId, Criterion, Throughput, criterion_group, criterion_main};
 use vff_core::Vec2;
-use vff_core::sonar::SimRng;
+use vff_core::sonar::{EchoModel, SimRng, SonarModel};
 use vff_core::world::{Obstacle, Shape, World};
 
 /// Side of the square the obstacles are scattered in, m.
@@ -90,6 +95,30 @@ fn world_queries(c: &mut Criterion) {
         });
     }
     cone.finish();
+
+    let mut reading = c.benchmark_group("sonar_reading");
+    reading.throughput(Throughput::Elements(1));
+    for (name, echo_model) in [
+        ("acoustic", EchoModel::Acoustic),
+        ("nearest", EchoModel::Nearest),
+    ] {
+        let sonar = SonarModel {
+            echo_model,
+            ..SonarModel::default()
+        };
+        for (n, world) in &worlds {
+            reading.bench_with_input(BenchmarkId::new(name, n), world, |b, w| {
+                let mut i = 0usize;
+                let mut rng = SimRng::new(3);
+                b.iter(|| {
+                    let (o, a) = queries[i % QUERIES];
+                    i = i.wrapping_add(1);
+                    black_box(sonar.measure_echoes(w, black_box(o), black_box(a), 0.0, &mut rng))
+                });
+            });
+        }
+    }
+    reading.finish();
 }
 
 criterion_group!(benches, world_queries);
