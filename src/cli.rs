@@ -333,7 +333,7 @@ fn cmd_check(args: &CheckArgs) -> Exit {
     for path in &args.files {
         match load_file(path, &args.set) {
             Ok(_) => out(&format!("{}: ok\n", path.display())),
-            Err(e) => worst = worst.max(report(&e)),
+            Err(e) => worst = worst.max(report(&CliError::from(e))),
         }
     }
     worst
@@ -392,7 +392,8 @@ fn cmd_run(args: &RunArgs) -> Exit {
         let loaded = match input {
             Input::File(p) => load_file(p, &args.set),
             Input::Builtin(n) => load_builtin(n, &args.set),
-        };
+        }
+        .map_err(CliError::from);
         let loaded = match loaded {
             Ok(l) => l,
             Err(e) => {

@@ -7,6 +7,7 @@ use std::path::{Path, PathBuf};
 use vff_core::scenario::ScenarioError;
 use vff_core::sim::SimError;
 
+use crate::load::LoadError;
 use crate::rosmap::MapLoadError;
 
 /// The `vff` command's exit status. Scripts can rely on these numbers.
@@ -142,6 +143,23 @@ impl fmt::Display for CliError {
 }
 
 impl core::error::Error for CliError {}
+
+impl From<LoadError> for CliError {
+    fn from(e: LoadError) -> Self {
+        match e {
+            LoadError::Scenario(e) => Self::Scenario(e),
+            LoadError::Map { scenario, error } => Self::Map { scenario, error },
+            LoadError::Read { path, source } => Self::Io {
+                path,
+                action: "read",
+                source,
+            },
+            e @ (LoadError::BadFile { .. } | LoadError::UnknownBuiltin { .. }) => {
+                Self::Usage(e.to_string())
+            }
+        }
+    }
+}
 
 impl From<ScenarioError> for CliError {
     fn from(e: ScenarioError) -> Self {

@@ -137,6 +137,36 @@ def test_executor_tasks_take_toml_text_and_return_plain_rows(base: vff.Scenario)
     assert rows[0]["outcome"] == vff.run(base).outcome
 
 
+def test_a_portable_task_finds_a_map_written_relative_to_its_file(
+    tmp_path: Any, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from vff._analysis import _portable
+
+    maps = tmp_path / "maps"
+    maps.mkdir()
+    # 20 x 20 cells of 0.1 m, free but for one occupied cell.
+    pixels = bytearray([254] * 400)
+    pixels[10 * 20 + 15] = 0
+    (maps / "m.pgm").write_bytes(b"P5\n20 20\n255\n" + bytes(pixels))
+    (maps / "m.yaml").write_text("image: m.pgm\nresolution: 0.1\norigin: [0.0, 0.0, 0.0]\n")
+    path = tmp_path / "s.toml"
+    path.write_text(
+        "[robot]\nstart = [0.5, 0.5, 0.0]\nradius = 0.1\n[target]\nposition = [1.0, 0.5]\n"
+        '[sensor]\nkind = "ideal"\n[world]\nmap = "maps/m.yaml"\n'
+    )
+    sc = vff.Scenario.from_toml(path)
+    name, text = _portable(sc)
+    assert name == "s.toml"
+    assert str(maps / "m.yaml") in text
+    # The text runs from another working directory, with the same map.
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    monkeypatch.chdir(elsewhere)
+    again = vff.Scenario.from_toml_str(text, name=name)
+    assert len(again.obstacles()) == len(sc.obstacles())
+    assert vff.run(again).outcome == vff.run(sc).outcome
+
+
 def test_ctrl_c_cancels_the_pending_tasks(base: vff.Scenario) -> None:
     made: list[Future[Any]] = []
 

@@ -87,18 +87,12 @@ def _result_row(res: RunResult) -> Row:
 def _portable(sc: Scenario) -> tuple[str, str]:
     """``(file name, TOML text)`` of a scenario for a task that may run elsewhere.
 
-    A ROS map (``world.map``) written relative to the scenario's file is made absolute, so
-    the text still finds it from another working directory (the map must be readable at
-    the same path where the task runs). A built-in map (``builtin:NAME``) travels as it is.
+    A ROS map (``world.map``) written relative to the scenario's file is made absolute (by
+    the native loader's path rule), so the text still finds it from another working
+    directory (the map must be readable at the same path where the task runs). A built-in
+    map (``builtin:NAME``) travels as it is.
     """
-    name = _name(sc, 0)
-    world = sc.to_dict().get("world")
-    m = world.get("map") if isinstance(world, Mapping) else None
-    if isinstance(m, str) and not m.startswith("builtin:") and not os.path.isabs(m):
-        candidate = os.path.join(os.path.dirname(os.path.abspath(sc.file)), m)
-        if os.path.exists(candidate):
-            sc = sc.with_overrides({"world.map": candidate})
-    return f"{name}.toml", sc.to_toml()
+    return f"{_name(sc, 0)}.toml", sc._portable_toml()
 
 
 def _run_toml_batch(payload: list[tuple[str, str]]) -> list[Row]:

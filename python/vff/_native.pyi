@@ -153,6 +153,9 @@ class Scenario:
         """The scenario as a dict shaped like the TOML file (only the keys that are set)."""
     def to_toml(self) -> str:
         """The scenario as TOML text."""
+    def _portable_toml(self) -> str:
+        """As ``to_toml``, with a relative ``world.map`` made absolute (the loader's path
+        rule), so the text finds its map from any working directory."""
     def obstacles(self) -> list[ShapeDict]:
         """The world at t = 0 as plain data: one dict per shape of each ``world.obstacles``
         entry, then one of kind ``map`` for the loaded map's occupancy, if any."""

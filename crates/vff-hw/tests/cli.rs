@@ -385,3 +385,75 @@ fn a_second_sigint_still_releases_the_motors_before_exiting() {
         "the run was finished: {stdout}"
     );
 }
+
+/// A 2 m x 1.5 m room of 0.05 m cells as a ROS map: walls on the border, free inside.
+fn room_map(dir: &std::path::Path) {
+    let (w, h) = (40usize, 30usize);
+    let mut pgm = format!("P5\n{w} {h}\n255\n").into_bytes();
+    for row in 0..h {
+        for col in 0..w {
+            let wall = row == 0 || row == h - 1 || col == 0 || col == w - 1;
+            pgm.push(if wall { 0 } else { 254 });
+        }
+    }
+    std::fs::create_dir_all(dir.join("maps")).unwrap();
+    std::fs::write(dir.join("maps/room.pgm"), pgm).unwrap();
+    std::fs::write(
+        dir.join("maps/room.yaml"),
+        "image: room.pgm\nresolution: 0.05\norigin: [0.0, 0.0, 0.0]\nnegate: 0\n\
+         occupied_thresh: 0.65\nfree_thresh: 0.196\n",
+    )
+    .unwrap();
+}
+
+/// `min clearance: X m` of the summary.
+fn clearance_in(summary: &str) -> f64 {
+    let line = summary
+        .lines()
+        .find(|l| l.starts_with("min clearance:"))
+        .expect("clearance line");
+    line.split_whitespace()
+        .find_map(|w| w.parse().ok())
+        .unwrap_or_else(|| panic!("{line}"))
+}
+
+#[test]
+fn a_scenario_with_a_map_runs_its_map_resolved_from_the_scenario_file() {
+    // The example robot config, as a user would start it, against a scenario whose
+    // `world.map` is relative to the scenario file (run from another directory).
+    let example = concat!(env!("CARGO_MANIFEST_DIR"), "/robot.example.toml");
+    let dir = tempfile::tempdir().unwrap();
+    room_map(dir.path());
+    let scenario = dir.path().join("room.toml");
+    std::fs::write(
+        &scenario,
+        "name = \"room\"\n[robot]\nstart = [0.5, 0.75, 0.0]\nradius = 0.15\n\
+         [target]\nposition = [1.5, 0.75]\n[world]\nmap = \"maps/room.yaml\"\n",
+    )
+    .unwrap();
+    let (code, out, err) = run(&[
+        "--config",
+        example,
+        "--sim",
+        scenario.to_str().unwrap(),
+        "-q",
+    ]);
+    assert_eq!(code, 0, "{out}\n{err}");
+    assert!(out.contains("world:          room"), "{out}");
+    assert!(
+        out.contains("outcome:        arrived at the target"),
+        "{out}"
+    );
+    // The walls are in the world: 0.75 m from the path less the cell and the radius.
+    let clearance = clearance_in(&out);
+    assert!(clearance > 0.0 && clearance < 0.6, "{out}");
+
+    // A map that is not there is a usage error naming the map file and the scenario.
+    std::fs::remove_file(dir.path().join("maps/room.yaml")).unwrap();
+    let (code, out, err) = run(&["--config", example, "--sim", scenario.to_str().unwrap()]);
+    assert_eq!(code, 2, "{out}\n{err}");
+    assert!(
+        err.contains("maps/room.yaml") && err.contains("room.toml"),
+        "{err}"
+    );
+}

@@ -1,21 +1,178 @@
 //! Reading scenarios: from files or the built-ins, with `--set` overrides and the ROS map a
 //! scenario's `world.map` names.
 //!
-//! `world.map` is resolved relative to the scenario file's folder; a map given (or changed)
-//! by a `--set world.map=...` override, or named by a built-in scenario, is resolved relative
-//! to the current directory. `builtin:NAME` names a map built into vff (see
-//! [`crate::rosmap::BUILTIN_MAPS`]).
+//! **The map path rule** lives here once, in [`MapContext::map_dir`]: `world.map` as the
+//! scenario file wrote it is resolved relative to that file's folder; a map given (or
+//! changed) by a `--set world.map=...` override, or named by a built-in scenario, is resolved
+//! relative to the current directory. `builtin:NAME` names a map built into vff (see
+//! [`crate::rosmap::BUILTIN_MAPS`]). The `vff` command, the Python module and `vff-robot
+//! --sim` all load through [`load_file`], [`load_builtin`] or [`MapContext::load_map`].
 
+use core::fmt;
 use std::fs;
 use std::io::{self, Read};
 use std::path::{Path, PathBuf};
 
 use vff_core::rosmap::OccupancyMap;
-use vff_core::scenario::Scenario;
+use vff_core::scenario::{Scenario, ScenarioError};
 use vff_core::sim::Setup;
 
-use crate::error::CliError;
-use crate::rosmap::load_map_reference;
+use crate::rosmap::{MapFiles, MapLoadError, load_map_reference};
+
+/// Why a scenario could not be loaded. Every variant names the input it concerns.
+#[derive(Debug)]
+pub enum LoadError {
+    /// An invalid scenario (or `--set` override), located in its file.
+    Scenario(Box<ScenarioError>),
+    /// The ROS map named by `world.map` could not be loaded.
+    Map {
+        /// The scenario file (or `--builtin NAME`) that names the map.
+        scenario: String,
+        /// What went wrong, naming the map file.
+        error: MapLoadError,
+    },
+    /// The scenario file could not be read.
+    Read {
+        /// The file.
+        path: PathBuf,
+        /// The operating system's error.
+        source: io::Error,
+    },
+    /// The scenario file was read but is not a text file vff takes: larger than
+    /// [`MAX_SCENARIO_BYTES`], or not UTF-8 (`message` says where).
+    BadFile {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong, e.g. `3:5: not UTF-8 text (invalid byte 0xff)`.
+        message: String,
+    },
+    /// No built-in scenario has this name.
+    UnknownBuiltin {
+        /// The name asked for.
+        name: String,
+    },
+}
+
+impl LoadError {
+    /// True when the error is the operating system's (a file that cannot be read), false
+    /// when the input itself is wrong (bad scenario, bad map content, unknown name).
+    pub fn is_io(&self) -> bool {
+        match self {
+            Self::Read { .. } => true,
+            Self::Map { error, .. } => matches!(error, MapLoadError::Io { .. }),
+            Self::Scenario(_) | Self::BadFile { .. } | Self::UnknownBuiltin { .. } => false,
+        }
+    }
+}
+
+impl fmt::Display for LoadError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::Scenario(e) => write!(f, "{e}"),
+            Self::Map { scenario, error } => {
+                write!(f, "{error} (the map named by world.map in {scenario})")
+            }
+            Self::Read { path, source } => write!(f, "cannot read `{}`: {source}", path.display()),
+            Self::BadFile { path, message } => write!(f, "{}:{message}", path.display()),
+            Self::UnknownBuiltin { name } => {
+                let names: Vec<&str> = vff_core::scenario::builtin_names().collect();
+                write!(
+                    f,
+                    "no built-in scenario `{name}`; the built-ins are: {}",
+                    names.join(", ")
+                )
+            }
+        }
+    }
+}
+
+impl core::error::Error for LoadError {
+    fn source(&self) -> Option<&(dyn core::error::Error + 'static)> {
+        match self {
+            Self::Scenario(e) => Some(e.as_ref()),
+            Self::Map { error, .. } => Some(error),
+            Self::Read { source, .. } => Some(source),
+            Self::BadFile { .. } | Self::UnknownBuiltin { .. } => None,
+        }
+    }
+}
+
+impl From<ScenarioError> for LoadError {
+    fn from(e: ScenarioError) -> Self {
+        Self::Scenario(Box::new(e))
+    }
+}
+
+/// Where a scenario's `world.map` is resolved from: the folder of the file it was read from
+/// and the map as that file wrote it. This is the one place the map path rule is written.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct MapContext {
+    /// The folder of the scenario file (empty for a built-in or a text with no file).
+    pub base: PathBuf,
+    /// `world.map` as the file wrote it, before any override.
+    pub file_map: Option<String>,
+}
+
+impl MapContext {
+    /// The context of `scenario` as just parsed from a file in folder `base`.
+    pub fn of_file(scenario: &Scenario, base: &Path) -> Self {
+        Self {
+            base: base.to_path_buf(),
+            file_map: scenario.world.map.clone(),
+        }
+    }
+
+    /// The folder a relative `map` is resolved in: the scenario file's folder when `map` is
+    /// what the file wrote, else the current directory (an override, a built-in scenario).
+    pub fn map_dir(&self, map: &str) -> &Path {
+        if self.file_map.as_deref() == Some(map) {
+            &self.base
+        } else {
+            Path::new("")
+        }
+    }
+
+    /// The map `world.map` names as a path that works from any directory: absolute when it
+    /// is a relative file name, unchanged when absolute or `builtin:NAME`; `None` without a
+    /// map.
+    pub fn portable_map(&self, scenario: &Scenario) -> Option<String> {
+        let m = scenario.world.map.as_deref()?;
+        if m.starts_with(crate::rosmap::BUILTIN_MAP_PREFIX) || Path::new(m).is_absolute() {
+            return Some(m.to_owned());
+        }
+        let joined = self.map_dir(m).join(m);
+        Some(
+            std::path::absolute(&joined)
+                .unwrap_or(joined)
+                .display()
+                .to_string(),
+        )
+    }
+
+    /// Load the map `scenario.world.map` names (none: `Ok(None)`), with the files read (none
+    /// for a built-in map). `label` names the scenario in the error.
+    pub fn load_map(
+        &self,
+        scenario: &Scenario,
+        label: &str,
+    ) -> Result<Option<(OccupancyMap, Option<MapFiles>)>, LoadError> {
+        let Some(m) = scenario.world.map.as_deref() else {
+            return Ok(None);
+        };
+        load_map_reference(m, self.map_dir(m))
+            .map(Some)
+            .map_err(|error| LoadError::Map {
+                scenario: label.to_owned(),
+                error,
+            })
+    }
+
+    /// Load the map (if any) and build the simulation setup of `scenario`.
+    pub fn setup(&self, scenario: &Scenario, label: &str) -> Result<Setup, LoadError> {
+        let map = self.load_map(scenario, label)?;
+        Ok(scenario.to_setup_with_map(map.as_ref().map(|(m, _)| m))?)
+    }
+}
 
 /// Where a scenario came from.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -135,27 +292,31 @@ pub fn read_limited_with_magic(
     Ok(buf)
 }
 
-/// Read a text file; a file that is not UTF-8 or too large is bad input, not an I/O error.
-fn read_text(path: &Path) -> Result<String, CliError> {
+/// Read a scenario file's text; a file that is not UTF-8 or too large is bad input, not an
+/// I/O error.
+pub fn read_scenario_text(path: &Path) -> Result<String, LoadError> {
     let bytes = read_limited(path, MAX_SCENARIO_BYTES, "a scenario file").map_err(|e| {
         if e.kind() == io::ErrorKind::FileTooLarge {
-            CliError::Usage(format!("{}: {e}", path.display()))
+            LoadError::BadFile {
+                path: path.to_path_buf(),
+                message: format!(" {e}"),
+            }
         } else {
-            CliError::io(path, "read", e)
+            LoadError::Read {
+                path: path.to_path_buf(),
+                source: e,
+            }
         }
     })?;
-    String::from_utf8(bytes).map_err(|e| {
-        CliError::Usage(format!(
-            "{}:{}",
-            path.display(),
-            utf8_error_text(e.as_bytes(), &e.utf8_error())
-        ))
+    String::from_utf8(bytes).map_err(|e| LoadError::BadFile {
+        path: path.to_path_buf(),
+        message: utf8_error_text(e.as_bytes(), &e.utf8_error()),
     })
 }
 
 /// Load the scenario file at `path` and apply `overrides` in order.
-pub fn load_file(path: &Path, overrides: &[(String, String)]) -> Result<Loaded, CliError> {
-    let text = read_text(path)?;
+pub fn load_file(path: &Path, overrides: &[(String, String)]) -> Result<Loaded, LoadError> {
+    let text = read_scenario_text(path)?;
     let label = path.display().to_string();
     let scenario = Scenario::from_toml_str(&text, &label)?;
     let stem = path
@@ -174,15 +335,13 @@ pub fn load_file(path: &Path, overrides: &[(String, String)]) -> Result<Loaded, 
 }
 
 /// Load the built-in scenario `name` and apply `overrides` in order.
-pub fn load_builtin(name: &str, overrides: &[(String, String)]) -> Result<Loaded, CliError> {
+pub fn load_builtin(name: &str, overrides: &[(String, String)]) -> Result<Loaded, LoadError> {
     let scenario = match Scenario::builtin(name) {
         Some(s) => s?,
         None => {
-            let names: Vec<&str> = vff_core::scenario::builtin_names().collect();
-            return Err(CliError::Usage(format!(
-                "no built-in scenario `{name}`; the built-ins are: {}",
-                names.join(", ")
-            )));
+            return Err(LoadError::UnknownBuiltin {
+                name: name.to_owned(),
+            });
         }
     };
     finish(
@@ -202,21 +361,14 @@ fn finish(
     base: &Path,
     overrides: &[(String, String)],
     mut inputs: Vec<PathBuf>,
-) -> Result<Loaded, CliError> {
-    let map_in_file = scenario.world.map.clone();
+) -> Result<Loaded, LoadError> {
+    let context = MapContext::of_file(&scenario, base);
     for (key, value) in overrides {
         scenario.set_override(key, value)?;
     }
-    let map = match scenario.world.map.clone() {
+    let map = match context.load_map(&scenario, &source.label())? {
         None => None,
-        Some(m) => {
-            // A map the file names is relative to the file; one from --set to the cwd.
-            let from_file = map_in_file.as_deref() == Some(m.as_str());
-            let dir = if from_file { base } else { Path::new("") };
-            let (map, files) = load_map_reference(&m, dir).map_err(|error| CliError::Map {
-                scenario: source.label(),
-                error,
-            })?;
+        Some((map, files)) => {
             if let Some(files) = files {
                 inputs.push(files.yaml);
                 inputs.push(files.image);
@@ -291,7 +443,6 @@ mod tests {
             assert_eq!(head, [0, 0]);
         }
     }
-    use crate::error::Exit;
 
     #[test]
     fn override_splits_at_the_first_equals_sign() {
@@ -326,14 +477,14 @@ mod tests {
     #[test]
     fn unknown_builtin_is_bad_usage_listing_the_names() {
         let e = load_builtin("paper-fig9", &[]).unwrap_err();
-        assert_eq!(e.exit(), Exit::BadInput);
+        assert!(!e.is_io());
         assert!(e.to_string().contains("paper-fig2b"));
     }
 
     #[test]
     fn missing_file_is_an_io_error_naming_it() {
         let e = load_file(Path::new("/nonexistent/dir/s.toml"), &[]).unwrap_err();
-        assert_eq!(e.exit(), Exit::Io);
+        assert!(e.is_io());
         assert!(e.to_string().contains("/nonexistent/dir/s.toml"));
     }
 
@@ -378,5 +529,43 @@ mod tests {
         assert!(l.map.is_some());
         assert_eq!(l.setup.world.len(), 1);
         assert_eq!(l.inputs.len(), 3);
+    }
+
+    #[test]
+    fn the_map_path_rule_resolves_the_files_map_beside_it_and_an_override_from_the_cwd() {
+        let sc = Scenario::from_toml_str(
+            "[target]\nposition = [1.0, 0.0]\n[world]\nmap = \"maps/m.yaml\"\n",
+            "s.toml",
+        )
+        .unwrap();
+        let ctx = MapContext::of_file(&sc, Path::new("/data/runs"));
+        assert_eq!(ctx.map_dir("maps/m.yaml"), Path::new("/data/runs"));
+        assert_eq!(ctx.map_dir("other.yaml"), Path::new(""));
+        assert_eq!(
+            ctx.portable_map(&sc).as_deref(),
+            Some("/data/runs/maps/m.yaml")
+        );
+        let mut moved = sc.clone();
+        moved
+            .set_override("world.map", "\"builtin:turtlebot3_world\"")
+            .unwrap();
+        assert_eq!(
+            ctx.portable_map(&moved).as_deref(),
+            Some("builtin:turtlebot3_world")
+        );
+        moved.set_override("world.map", "\"o.yaml\"").unwrap();
+        let cwd = std::env::current_dir().unwrap();
+        assert_eq!(
+            ctx.portable_map(&moved),
+            Some(cwd.join("o.yaml").display().to_string())
+        );
+        let none = Scenario::from_toml_str("[target]\nposition = [1.0, 0.0]\n", "t").unwrap();
+        assert_eq!(MapContext::default().portable_map(&none), None);
+        assert!(
+            MapContext::default()
+                .load_map(&none, "t")
+                .unwrap()
+                .is_none()
+        );
     }
 }

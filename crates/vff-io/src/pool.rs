@@ -61,7 +61,7 @@ pub fn panic_message(payload: &(dyn core::any::Any + Send)) -> String {
 /// use core::sync::atomic::AtomicBool;
 /// use core::time::Duration;
 /// let cancel = AtomicBool::new(false);
-/// let squares = vff::pool::run(5, 2, &cancel, |i| i * i, |_, _| {}, || true,
+/// let squares = vff_io::pool::run(5, 2, &cancel, |i| i * i, |_, _| {}, || true,
 ///     Duration::from_millis(50)).unwrap();
 /// let values: Vec<usize> = squares.into_iter().map(|r| r.unwrap().unwrap()).collect();
 /// assert_eq!(values, [0, 1, 4, 9, 16]);

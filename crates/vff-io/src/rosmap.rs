@@ -6,7 +6,7 @@
 //!
 //! ```no_run
 //! use std::path::Path;
-//! let map = vff::rosmap::load_ros_map(Path::new("maps/room/map.yaml")).unwrap();
+//! let map = vff_io::rosmap::load_ros_map(Path::new("maps/room/map.yaml")).unwrap();
 //! println!("{} x {} cells of {} m", map.width(), map.height(), map.resolution());
 //! ```
 
@@ -169,8 +169,8 @@ pub const BUILTIN_MAP_PREFIX: &str = "builtin:";
 /// benchmark suite.
 pub const BUILTIN_MAPS: &[(&str, &str, &[u8])] = &[(
     "turtlebot3_world",
-    include_str!("../data/maps/turtlebot3_world/map.yaml"),
-    include_bytes!("../data/maps/turtlebot3_world/map.pgm"),
+    include_str!("../../../data/maps/turtlebot3_world/map.yaml"),
+    include_bytes!("../../../data/maps/turtlebot3_world/map.pgm"),
 )];
 
 /// The built-in map `name` (without the `builtin:` prefix), parsed; `None` if there is none

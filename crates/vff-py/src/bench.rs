@@ -2,15 +2,15 @@
 //! `_bench_plan` (the worlds a benchmark would run), behind `vff.bench` in
 //! `python/vff/_bench.py`.
 //!
-//! The runs go through the same pool as `vff bench` (`vff::bench::run`), with the GIL
+//! The runs go through the same pool as `vff bench` (`vff_io::bench::run`), with the GIL
 //! released; Python's signals are checked every 100 ms, so Ctrl-C stops the runs and raises
 //! `KeyboardInterrupt`.
 
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
-use vff::bench::report::RUN_COLUMNS;
-use vff::bench::{self, BenchError, BenchSpec, Row, Suite, WorldFilter};
+use vff_io::bench::report::RUN_COLUMNS;
+use vff_io::bench::{self, BenchError, BenchSpec, Row, Suite, WorldFilter};
 
 use crate::errors::{VffError, guard, scenario_error};
 
@@ -114,7 +114,7 @@ pub fn _bench<'py>(
             worlds,
         )?;
         let plan = plan(py, &spec)?;
-        let threads = threads.unwrap_or_else(vff::pool::default_threads).max(1);
+        let threads = threads.unwrap_or_else(vff_io::pool::default_threads).max(1);
         let mut interrupted: Option<PyErr> = None;
         let result = py.detach(|| {
             bench::run(

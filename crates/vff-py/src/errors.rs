@@ -21,10 +21,10 @@ use std::path::Path;
 use pyo3::create_exception;
 use pyo3::exceptions::{PyException, PyOSError};
 use pyo3::prelude::*;
-use vff::rosmap::MapLoadError;
 use vff_core::record::RecordError as CoreRecordError;
 use vff_core::scenario::{Scenario, ScenarioError as CoreScenarioError};
 use vff_core::sim::SimError;
+use vff_io::rosmap::MapLoadError;
 
 create_exception!(
     vff._native,
@@ -153,7 +153,7 @@ pub fn record_error(py: Python<'_>, path: &Path, e: &CoreRecordError) -> PyErr {
     err
 }
 
-pub use vff::pool::panic_message;
+pub use vff_io::pool::panic_message;
 
 /// The `VffError` that stands for a caught panic.
 pub fn panic_error(payload: &(dyn Any + Send)) -> PyErr {

@@ -19,13 +19,13 @@ use std::time::Instant;
 
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
-use vff::pool::CancelObserver;
 use vff_core::metrics::{Outcome, Sample};
 use vff_core::navigator::Navigator;
 use vff_core::record::{RecordOptions, Recorder};
 use vff_core::sim::{
     NoObserver, Observer, ReadingRecord, RunResult, Setup, SimError, run as sim_run,
 };
+use vff_io::pool::CancelObserver;
 
 use crate::errors::{VffError, guard, panic_message, record_error, sim_error};
 use crate::result::PyRunResult;
@@ -181,13 +181,13 @@ struct Pooled {
     spawn_error: Option<String>,
 }
 
-/// Run every setup on `threads` worker threads of [`vff::pool`], while this thread waits
+/// Run every setup on `threads` worker threads of [`vff_io::pool`], while this thread waits
 /// and lets Python check its signals. The first real failure cancels the runs not started.
 fn pool(setups: &[&Setup], threads: usize) -> Pooled {
     let cancel = AtomicBool::new(false);
     let mut interrupted = None;
     let mut last_check = Instant::now();
-    let results = vff::pool::run(
+    let results = vff_io::pool::run(
         setups.len(),
         threads,
         &cancel,
@@ -314,7 +314,7 @@ pub fn run_many(
 /// `threads`: None -> the available parallelism; else an int >= 1.
 fn thread_count(threads: Option<&Bound<'_, PyAny>>) -> PyResult<usize> {
     let Some(obj) = threads.filter(|t| !t.is_none()) else {
-        return Ok(vff::pool::default_threads());
+        return Ok(vff_io::pool::default_threads());
     };
     if obj.is_instance_of::<pyo3::types::PyBool>() {
         return Err(PyTypeError::new_err("threads must be an int >= 1 or None"));

@@ -16,7 +16,9 @@ use vff_core::sim::Setup;
 use vff_core::world::Geometry;
 
 use crate::convert::{table, table_to_dict, to_toml};
-use crate::errors::{guard, map_error, os_error, scenario_error, scenario_error_at};
+use vff_io::load::{LoadError, MapContext};
+
+use crate::errors::{VffError, guard, map_error, os_error, scenario_error, scenario_error_at};
 
 /// A scenario: robot, target, world and every parameter, validated.
 ///
@@ -32,10 +34,8 @@ pub struct PyScenario {
     pub(crate) setup: Setup,
     /// The name when the scenario has no `name` key: the file's stem or the built-in's name.
     fallback_name: String,
-    /// The folder a `world.map` written in the file is relative to.
-    base: PathBuf,
-    /// `world.map` as the file wrote it (a map set by an override is relative to the cwd).
-    file_map: Option<String>,
+    /// Where `world.map` is resolved from (the file's folder and the map it wrote).
+    context: MapContext,
     /// The loaded map, for `obstacles()`.
     map: Option<Arc<OccupancyMap>>,
 }
@@ -49,21 +49,14 @@ impl PyScenario {
         base: PathBuf,
         file_map: Option<String>,
     ) -> PyResult<Self> {
-        let map = match inner.world.map.as_deref() {
-            None => None,
-            Some(m) => {
-                // A map the file names is relative to the file; one from an override to the
-                // cwd; `builtin:NAME` is a map built into vff.
-                let dir = if file_map.as_deref() == Some(m) {
-                    base.as_path()
-                } else {
-                    Path::new("")
-                };
-                let (map, _) =
-                    vff::rosmap::load_map_reference(m, dir).map_err(|e| map_error(py, &e))?;
-                Some(map)
-            }
-        };
+        let context = MapContext { base, file_map };
+        let map = context
+            .load_map(&inner, inner.file_name())
+            .map_err(|e| match e {
+                LoadError::Map { error, .. } => map_error(py, &error),
+                other => VffError::new_err(other.to_string()),
+            })?
+            .map(|(map, _)| map);
         let setup = inner
             .to_setup_with_map(map.as_ref())
             .map_err(|e| scenario_error(py, &e))?;
@@ -71,8 +64,7 @@ impl PyScenario {
             inner,
             setup,
             fallback_name,
-            base,
-            file_map,
+            context,
             map: map.map(Arc::new),
         })
     }
@@ -143,7 +135,7 @@ impl PyScenario {
     #[staticmethod]
     fn suite(py: Python<'_>, name: &str) -> PyResult<Vec<Self>> {
         guard(|| {
-            let suite: vff::bench::Suite = name.parse().map_err(PyValueError::new_err)?;
+            let suite: vff_io::bench::Suite = name.parse().map_err(PyValueError::new_err)?;
             let worlds = suite.worlds().map_err(crate::errors::VffError::new_err)?;
             worlds
                 .into_iter()
@@ -162,18 +154,21 @@ impl PyScenario {
     fn from_toml(py: Python<'_>, path: PathBuf) -> PyResult<Self> {
         guard(|| {
             let label = path.display().to_string();
-            let bytes =
-                vff::load::read_limited(&path, vff::load::MAX_SCENARIO_BYTES, "a scenario file")
-                    .map_err(|e| {
-                        if e.kind() == std::io::ErrorKind::FileTooLarge {
-                            scenario_error_at(py, &label, "", e.to_string())
-                        } else {
-                            os_error(&path, &e)
-                        }
-                    })?;
+            let bytes = vff_io::load::read_limited(
+                &path,
+                vff_io::load::MAX_SCENARIO_BYTES,
+                "a scenario file",
+            )
+            .map_err(|e| {
+                if e.kind() == std::io::ErrorKind::FileTooLarge {
+                    scenario_error_at(py, &label, "", e.to_string())
+                } else {
+                    os_error(&path, &e)
+                }
+            })?;
             let text = String::from_utf8(bytes).map_err(|e| {
                 // `L:C: not UTF-8 text (...)`: the place as attributes, the rest as message.
-                let place = vff::load::utf8_error_text(e.as_bytes(), &e.utf8_error());
+                let place = vff_io::load::utf8_error_text(e.as_bytes(), &e.utf8_error());
                 let mut parts = place.splitn(3, ':');
                 let line = parts.next().and_then(|l| l.parse().ok());
                 let column = parts.next().and_then(|c| c.parse().ok());
@@ -260,8 +255,8 @@ impl PyScenario {
                 py,
                 inner,
                 self.fallback_name.clone(),
-                self.base.clone(),
-                self.file_map.clone(),
+                self.context.base.clone(),
+                self.context.file_map.clone(),
             )
         })
     }
@@ -279,6 +274,16 @@ impl PyScenario {
     /// The scenario as TOML text; `from_toml_str` of it gives an equal scenario.
     fn to_toml(&self, py: Python<'_>) -> PyResult<String> {
         guard(|| self.toml_text(py))
+    }
+
+    /// As `to_toml`, with a relative `world.map` made absolute by the loader's path rule, so
+    /// the text finds its map from any working directory (for tasks run elsewhere).
+    fn _portable_toml(&self, py: Python<'_>) -> PyResult<String> {
+        guard(|| {
+            let mut inner = self.inner.clone();
+            inner.world.map = self.context.portable_map(&inner);
+            inner.to_toml_string().map_err(|e| scenario_error(py, &e))
+        })
     }
 
     /// The world at `t = 0` as plain Python data, for drawing: one dict per shape of each
@@ -430,8 +435,8 @@ impl PyScenario {
                 self.toml_text(py)?,
                 self.inner.file_name().to_owned(),
                 self.fallback_name.clone(),
-                self.base.clone(),
-                self.file_map.clone(),
+                self.context.base.clone(),
+                self.context.file_map.clone(),
             );
             PyTuple::new(py, [restore, args.into_pyobject(py)?.into_any()])
         })

@@ -16,7 +16,6 @@ use vff_core::math::Pose2;
 use vff_core::metrics::Outcome;
 use vff_core::navigator::Navigator;
 use vff_core::record::RecordOptions;
-use vff_core::scenario::Scenario;
 use vff_core::sonar::SonarModel;
 use vff_core::world::{Obstacle, Shape, World};
 use vff_hw::config::Config;
@@ -250,31 +249,28 @@ fn load_world(spec: &str) -> Result<SimWorld, Fail> {
             sonar: SonarModel::default(),
         });
     }
-    let scenario = match Scenario::builtin(spec) {
-        Some(s) => s,
-        None => {
-            let path = std::path::Path::new(spec);
-            if !path.exists() {
-                let names: Vec<&str> = vff_core::scenario::builtin_names().collect();
-                return Err(Fail(
-                    exit::USAGE,
-                    format!(
-                        "`--sim {spec}`: no such file, and not a built-in world (post, {})",
-                        names.join(", ")
-                    ),
-                ));
-            }
-            let text = std::fs::read_to_string(path)
-                .map_err(|e| Fail(exit::USAGE, format!("{spec}: cannot read the file: {e}")))?;
-            Scenario::from_toml_str(&text, spec)
+    let loaded = if vff_core::scenario::builtin(spec).is_some() {
+        vff_io::load::load_builtin(spec, &[])
+    } else {
+        let path = std::path::Path::new(spec);
+        if !path.exists() {
+            let names: Vec<&str> = vff_core::scenario::builtin_names().collect();
+            return Err(Fail(
+                exit::USAGE,
+                format!(
+                    "`--sim {spec}`: no such file, and not a built-in world (post, {})",
+                    names.join(", ")
+                ),
+            ));
         }
+        vff_io::load::load_file(path, &[])
     }
     .map_err(|e| Fail(exit::USAGE, e.to_string()))?;
-    let setup = scenario
-        .to_setup()
-        .map_err(|e| Fail(exit::USAGE, e.to_string()))?;
+    let vff_io::load::Loaded {
+        scenario, setup, ..
+    } = loaded;
     Ok(SimWorld {
-        name: scenario.name.clone().unwrap_or_else(|| spec.to_owned()),
+        name: scenario.name.unwrap_or_else(|| spec.to_owned()),
         world: setup.world,
         start: setup.robot.start,
         target: setup.target,

@@ -27,9 +27,9 @@ pub const SUCCESS_RADIUS: f64 = 1.0;
 /// The time limit, s.
 pub const TIME_LIMIT: f64 = 100.0;
 
-const CYLINDERS_CSV: &str = include_str!("../../data/barn/cylinders.csv");
-const PATHS_CSV: &str = include_str!("../../data/barn/paths.csv");
-const WORLDS_CSV: &str = include_str!("../../data/barn/worlds.csv");
+const CYLINDERS_CSV: &str = include_str!("../../../../data/barn/cylinders.csv");
+const PATHS_CSV: &str = include_str!("../../../../data/barn/paths.csv");
+const WORLDS_CSV: &str = include_str!("../../../../data/barn/worlds.csv");
 
 /// One BARN world as shipped.
 #[derive(Debug, Clone, PartialEq)]

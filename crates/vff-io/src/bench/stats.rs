@@ -9,7 +9,7 @@ pub const Z95: f64 = 1.959_963_984_540_054;
 /// so does a run with a non-finite or non-positive `t_opt`. The best possible score is 0.5.
 ///
 /// ```
-/// use vff::bench::stats::score;
+/// use vff_io::bench::stats::score;
 /// assert_eq!(score(true, 10.0, 2.0), 2.0 / 10.0);   // t between 2 and 8 t_opt
 /// assert_eq!(score(true, 1.0, 2.0), 0.5);           // faster than 2 t_opt: clipped
 /// assert_eq!(score(true, 100.0, 2.0), 0.125);       // slower than 8 t_opt: clipped
@@ -41,7 +41,7 @@ pub struct Rate {
 /// normal approximation, stays inside [0, 1] and is honest at 0 and at `runs`).
 ///
 /// ```
-/// use vff::bench::stats::wilson;
+/// use vff_io::bench::stats::wilson;
 /// let r = wilson(0, 30);
 /// assert_eq!(r.low, 0.0);
 /// assert!((r.high - 0.1135).abs() < 1e-4);
