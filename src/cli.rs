@@ -1,5 +1,5 @@
 //! The `vff` command line: argument definitions and the commands `run`, `list`, `check`,
-//! `show`, `inspect` and `bench` (in [`bench`]).
+//! `show`, `inspect` and `bench` (in [`bench`](mod@bench)).
 //!
 //! Results go to stdout; errors, notes and progress to stderr. See [`crate::error::Exit`]
 //! for the exit codes.
@@ -13,9 +13,9 @@ use clap::builder::PossibleValuesParser;
 use clap::{Args, Parser, Subcommand};
 use vff_core::metrics::{Outcome, Sample};
 use vff_core::navigator::Navigator;
-use vff_core::record::{RecordError, RecordOptions, Recorder, summarize};
 use vff_core::scenario::{BUILTIN_GROUPS, Scenario, builtin, builtin_group, builtin_names};
 use vff_core::sim::{Observer, ReadingRecord, SimError, run as simulate};
+use vff_io::record::{RecordError, RecordOptions, Recorder, summarize};
 
 pub mod bench;
 

@@ -1,7 +1,7 @@
 //! `vff`: the Virtual Force Field obstacle-avoidance toolkit.
 //!
 //! This root package re-exports [`vff_core`], the algorithm core, as [`core`], and the std
-//! layer [`vff_io`] as [`io`] (with its modules [`bench`], [`load`], [`pool`] and [`rosmap`]
+//! layer [`vff_io`] as [`io`] (with its modules [`bench`](mod@bench), [`load`], [`pool`] and [`rosmap`]
 //! under their old paths), and holds the `vff` command line's building blocks:
 //! - [`cli`]: the argument definitions and the commands `run`, `list`, `check`, `show`,
 //!   `inspect` and `bench`;

@@ -21,8 +21,8 @@ use core::fmt::Write as _;
 
 use serde_json::{Value, json};
 use vff_core::metrics::{Metrics, Outcome, Sample};
-use vff_core::record::{LogSummary, METADATA_NAME};
 use vff_core::sim::{ReadingRecord, RunResult};
+use vff_io::record::{LogSummary, METADATA_NAME};
 
 /// The header of the trajectory CSV.
 pub const TRAJECTORY_HEADER: &str = "t,x,y,theta,v,omega,clearance";

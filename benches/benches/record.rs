@@ -16,12 +16,12 @@ use std::io::Cursor;
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 use vff_core::grid::GridConfig;
 use vff_core::navigator::NavigatorConfig;
-use vff_core::record::{Compression, RecordOptions, Recorder, summarize};
 use vff_core::scenario::Scenario;
 use vff_core::sim::{NoObserver, RobotConfig, SensorKind, Setup, SimConfig, run};
 use vff_core::sonar::SonarModel;
 use vff_core::world::{Obstacle, Shape, World};
 use vff_core::{Pose2, Vec2};
+use vff_io::record::{Compression, RecordOptions, Recorder, summarize};
 
 /// The small scene of the recorder's tests: a post between the start and the target.
 fn small() -> Setup {

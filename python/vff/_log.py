@@ -1,7 +1,7 @@
 """Reading a run log (MCAP, as written by ``vff.run(sc, record=path)``) into DataFrames.
 
 The log's messages are Foxglove well-known schemas encoded as JSON (see the Rust module
-``vff_core::record``). :func:`read_log` turns each topic into one DataFrame with the log
+``vff_io::record``). :func:`read_log` turns each topic into one DataFrame with the log
 time and the fields worth analysing, flattened:
 
 ========================  =================================================================

@@ -33,8 +33,9 @@
 //! - [`rosmap`]: ROS `map_server` maps (parsing only; the caller reads the files);
 //! - [`sim`]: the closed loop, sampled (the robot as built) or continuous (the paper's
 //!   `ode23` model); [`metrics`]: the outcome and metrics of a run;
-//! - `scenario` (feature `serde`): the TOML scenario format and the built-in scenarios;
-//! - `record` (feature `mcap`): Foxglove-viewable MCAP run logs.
+//! - `scenario` (feature `serde`): the TOML scenario format and the built-in scenarios.
+//!
+//! Run logs (MCAP) are written by the std layer, `vff-io`'s `record` module.
 #![no_std]
 #![warn(missing_docs)]
 #![cfg_attr(test, allow(clippy::std_instead_of_core))]
@@ -56,8 +57,6 @@ pub mod metrics;
 pub mod navigator;
 pub mod ode;
 pub mod readings;
-#[cfg(feature = "mcap")]
-pub mod record;
 pub mod rosmap;
 pub mod safety;
 #[cfg(feature = "serde")]

@@ -1247,20 +1247,13 @@ mod tests {
     use super::*;
     use alloc::vec;
 
-    /// The TurtleBot3 world map, shipped in the repository's `data/` folder.
-    const TB3_DIR: &str = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../data/maps/turtlebot3_world"
-    );
-
-    /// The turtlebot3 map files (the test fails if the repository's copy is missing).
+    /// The TurtleBot3 world map files, shipped in the repository's `data/` folder and
+    /// compiled into the test (the core reads no files).
     fn turtlebot3() -> (String, Vec<u8>) {
-        let dir = std::path::Path::new(TB3_DIR);
-        let yaml = std::fs::read_to_string(dir.join("map.yaml"))
-            .unwrap_or_else(|e| panic!("{TB3_DIR}/map.yaml: {e}"));
-        let pgm =
-            std::fs::read(dir.join("map.pgm")).unwrap_or_else(|e| panic!("{TB3_DIR}/map.pgm: {e}"));
-        (yaml, pgm)
+        (
+            include_str!("../../../data/maps/turtlebot3_world/map.yaml").into(),
+            include_bytes!("../../../data/maps/turtlebot3_world/map.pgm").to_vec(),
+        )
     }
 
     const YAML: &str = "image: map.pgm\nresolution: 0.05\norigin: [-10.0, -10.0, 0.0]\n";

@@ -1202,15 +1202,15 @@ fn last_output_time(t_max: f64, period: f64) -> f64 {
 }
 
 #[cfg(test)]
-pub(crate) mod tests {
+mod tests {
     use super::*;
     use crate::grid::GridConfig;
     use crate::world::{Motion, Obstacle, Shape};
     use alloc::vec;
 
-    /// The test fixture shared with the recorder's tests: start (0, 0, 0), target (-1, 1),
-    /// robot radius 0.1 m, an 8 m x 8 m grid, Fcr 0.003, v_max 0.15 m/s.
-    pub(crate) fn setup(world: World, sensor: SensorKind, mode: SimMode) -> Setup {
+    /// The test fixture (vff-io's recorder tests keep a copy): start (0, 0, 0), target
+    /// (-1, 1), robot radius 0.1 m, an 8 m x 8 m grid, Fcr 0.003, v_max 0.15 m/s.
+    fn setup(world: World, sensor: SensorKind, mode: SimMode) -> Setup {
         let mut navigator = NavigatorConfig {
             grid: GridConfig {
                 width: 80,
@@ -1246,7 +1246,7 @@ pub(crate) mod tests {
     }
 
     /// A post of radius 0.15 m at (-0.5, 0.5), on the line from the start to the target.
-    pub(crate) fn post() -> World {
+    fn post() -> World {
         World::new(vec![Obstacle::fixed(
             Shape::circle(Vec2::new(-0.5, 0.5), 0.15).unwrap(),
         )])

@@ -1,7 +1,7 @@
 //! The robot's run as an MCAP log that Foxglove opens: vff-core's
 //! [`Recorder`] fed from the robot loop's [`Event`]s.
 //!
-//! The topics are the simulator's ([`vff_core::record::TOPICS`]):
+//! The topics are the simulator's ([`vff_io::record::TOPICS`]):
 //! - `/robot/pose` and `/tf` (`world -> robot`) at every drive command, with the
 //!   **odometry** pose: the pose the robot believes and builds its grid on (in
 //!   hardware-in-the-loop runs the emulation's true pose differs from it by the missed
@@ -17,12 +17,12 @@
 //! [`RunRecorder::flush_interval`] seconds of loop time, so a killed run loses at most that
 //! (and what the writer thread had not yet written). The loop does not wait for the flush:
 //! it only asks the recorder's writer thread for it
-//! ([`Recorder::request_flush`](vff_core::record::Recorder::request_flush)).
+//! ([`Recorder::request_flush`](vff_io::record::Recorder::request_flush)).
 //!
 //! ```no_run
 //! # fn demo(config: &vff_hw::Config, robot: vff_hw::sim::SimRobot) -> Result<(), Box<dyn std::error::Error>> {
 //! use std::{cell::RefCell, rc::Rc};
-//! use vff_core::record::RecordOptions;
+//! use vff_io::record::RecordOptions;
 //! use vff_hw::record::{RunRecorder, robot_scene};
 //! let scene = robot_scene(config, vff_core::Vec2::new(-1.0, 1.0), Vec::new(), 0.96);
 //! let rec = Rc::new(RefCell::new(Some(RunRecorder::create("run.mcap", scene, RecordOptions::default())?)));
@@ -47,9 +47,9 @@ use vff_core::Vec2;
 use vff_core::math::wrap_angle;
 use vff_core::metrics::{Outcome, Sample};
 use vff_core::navigator::Navigator;
-use vff_core::record::{LogLevel, RecordError, RecordOptions, RecordScene, Recorder};
 use vff_core::sim::{ReadingRecord, SensorKind};
 use vff_core::world::Obstacle;
+use vff_io::record::{LogLevel, RecordError, RecordOptions, RecordScene, Recorder};
 
 use crate::config::{Config, SensorBackend};
 use crate::robot::{Event, EventKind, StopReason};

@@ -258,14 +258,14 @@ fn a_recorded_run_has_the_simulators_topics() {
     ]);
     assert_eq!(code, 0, "{out}\n{err}");
     assert!(out.contains("record:         "), "{out}");
-    let summary = vff_core::record::summarize(&std::fs::read(&log).unwrap()).unwrap();
+    let summary = vff_io::record::summarize(&std::fs::read(&log).unwrap()).unwrap();
     assert!(summary.complete);
-    for (topic, _) in vff_core::record::TOPICS {
+    for (topic, _) in vff_io::record::TOPICS {
         assert!(summary.topic(topic).is_some(), "{topic}");
     }
     assert_eq!(
         summary
-            .topic(vff_core::record::TOPIC_POSE)
+            .topic(vff_io::record::TOPIC_POSE)
             .unwrap()
             .message_count,
         commands_in(&out)

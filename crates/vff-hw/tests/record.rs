@@ -9,14 +9,14 @@ use std::rc::Rc;
 use support::{TARGET, post_world, rig_config, test_config};
 use vff_core::Vec2;
 use vff_core::navigator::Navigator;
-use vff_core::record::{
-    Compression, RecordOptions, TOPIC_EVENTS, TOPIC_GRID, TOPIC_POSE, TOPIC_SONAR, TOPIC_WORLD,
-    TOPICS, summarize,
-};
 use vff_core::sonar::SonarModel;
 use vff_hw::record::{RunRecorder, robot_scene};
 use vff_hw::robot::{Event, Status, StopReason};
 use vff_hw::sim::{Faults, SimRig, build_robot};
+use vff_io::record::{
+    Compression, RecordOptions, TOPIC_EVENTS, TOPIC_GRID, TOPIC_POSE, TOPIC_SONAR, TOPIC_WORLD,
+    TOPICS, summarize,
+};
 
 type Shared = Rc<RefCell<Option<RunRecorder<Cursor<Vec<u8>>>>>>;
 

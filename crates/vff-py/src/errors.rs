@@ -21,9 +21,9 @@ use std::path::Path;
 use pyo3::create_exception;
 use pyo3::exceptions::{PyException, PyOSError};
 use pyo3::prelude::*;
-use vff_core::record::RecordError as CoreRecordError;
 use vff_core::scenario::{Scenario, ScenarioError as CoreScenarioError};
 use vff_core::sim::SimError;
+use vff_io::record::RecordError as CoreRecordError;
 use vff_io::rosmap::MapLoadError;
 
 create_exception!(

@@ -21,11 +21,11 @@ use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use vff_core::metrics::{Outcome, Sample};
 use vff_core::navigator::Navigator;
-use vff_core::record::{RecordOptions, Recorder};
 use vff_core::sim::{
     NoObserver, Observer, ReadingRecord, RunResult, Setup, SimError, run as sim_run,
 };
 use vff_io::pool::CancelObserver;
+use vff_io::record::{RecordOptions, Recorder};
 
 use crate::errors::{VffError, guard, panic_message, record_error, sim_error};
 use crate::result::PyRunResult;

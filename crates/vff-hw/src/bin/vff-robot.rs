@@ -15,7 +15,6 @@ use vff_core::Vec2;
 use vff_core::math::Pose2;
 use vff_core::metrics::Outcome;
 use vff_core::navigator::Navigator;
-use vff_core::record::RecordOptions;
 use vff_core::sonar::SonarModel;
 use vff_core::world::{Obstacle, Shape, World};
 use vff_hw::config::Config;
@@ -27,6 +26,7 @@ use vff_hw::robot::{
 };
 use vff_hw::sim::{RigConfig, SimRig, build_robot};
 use vff_hw::stepper::Stepper as _;
+use vff_io::record::RecordOptions;
 
 const HELP: &str = "\
 vff-robot: drive the VFF robot (one SRF-08 on a stepper turret, a stepper differential

@@ -1,14 +1,14 @@
 //! Run logs as MCAP files that Foxglove opens (feature `mcap`).
 //!
-//! A [`Recorder`] is a [`sim::Observer`](crate::sim::Observer): hand it to
-//! [`sim::run`](crate::sim::run) and every trajectory sample, sonar reading and the outcome
+//! A [`Recorder`] is a [`sim::Observer`](vff_core::sim::Observer): hand it to
+//! [`sim::run`](vff_core::sim::run) and every trajectory sample, sonar reading and the outcome
 //! go into one `.mcap` file, chunked and zstd-compressed, that Foxglove shows in its 3D, Log
 //! and Plot panels. [`summarize`] reads a log back (topics, message counts, duration, the
 //! scenario it came from), also when the file was cut short.
 //!
 //! ```no_run
 //! # fn demo(setup: &vff_core::sim::Setup) -> Result<(), Box<dyn std::error::Error>> {
-//! use vff_core::record::{RecordOptions, Recorder, summarize};
+//! use vff_io::record::{RecordOptions, Recorder, summarize};
 //! let mut recorder = Recorder::create("run.mcap", setup, RecordOptions::default())?;
 //! let result = vff_core::sim::run(setup, &mut recorder)?;
 //! recorder.finish()?; // writes the summary and the index
@@ -34,7 +34,7 @@
 //! | `/sonar` | `foxglove.LaserScan` | the rotating sonar: one scan per reading; the ring and ideal sensors: one scan per firing, over the whole ring (see below) |
 //! | `/forces` | `foxglove.SceneUpdate` | arrows for the repulsive (red), attractive (green) and resultant (blue) forces at the robot, every [`RecordOptions::forces_period`] (default 0.25 s) and at the last sample |
 //! | `/world` | `foxglove.SceneUpdate` | the whole scene: obstacles, the target, the robot's footprint; at the start, and every `path_period` while an obstacle moves |
-//! | `/vfh` | `foxglove.LaserScan` | only with `navigator.method = "vfh+"`: VFH+'s masked polar histogram around the robot every [`crate::sim::HISTOGRAM_PERIOD`] (0.25 s): `frame_id = "world"`, `pose` = the robot's position with no rotation, ray `k` = sector `k` (world direction `k * sector_width`), range 1 m for a blocked sector, 2 m for an open one, 3 m for the chosen direction's sector; `intensities` = the primary histogram (`CV^2` units) |
+//! | `/vfh` | `foxglove.LaserScan` | only with `navigator.method = "vfh+"`: VFH+'s masked polar histogram around the robot every [`vff_core::sim::HISTOGRAM_PERIOD`] (0.25 s): `frame_id = "world"`, `pose` = the robot's position with no rotation, ray `k` = sector `k` (world direction `k * sector_width`), range 1 m for a blocked sector, 2 m for an open one, 3 m for the chosen direction's sector; `intensities` = the primary histogram (`CV^2` units) |
 //! | `/events` | `foxglove.Log` | `start`, then `arrival` / `collision` / `stuck` / `timeout` (and anything [`Recorder::log`] adds, e.g. sensor faults; a targeted reading skipped at the turret's cable limit, level debug) |
 //!
 //! Plus one metadata record named [`METADATA_NAME`] (`"vff"`) with the scenario text (key
@@ -45,7 +45,7 @@
 //! - **Grid**: `pose` = the grid's lower-left corner in `world` (identity rotation),
 //!   `column_count` = width, `cell_size` = `{s, s}`, `row_stride` = width, `cell_stride` = 1,
 //!   `fields = [{name: "cv", offset: 0, type: 1 (UINT8)}]`, `data` = the CVs row-major with
-//!   row 0 at the lowest y: exactly [`CertaintyGrid::cells`](crate::grid::CertaintyGrid::cells).
+//!   row 0 at the lowest y: exactly [`CertaintyGrid::cells`](vff_core::grid::CertaintyGrid::cells).
 //! - **Ring and ideal sensors**: all `count` sonars fire at one time from one pose, so a
 //!   firing is one scan, as a LaserScan is meant to be: `frame_id = "world"`, `pose` = the
 //!   robot at the firing, `start_angle = 0`, `end_angle = (count - 1) * 2 pi / count`, ray `k`
@@ -63,7 +63,7 @@
 //!   of each scan cycle, every reading-table entry of an earlier cycle (an echo not refreshed
 //!   in that cycle) is published again at its original place, stamped with the time the
 //!   cycle ended, with intensity = the extrapolated weight
-//!   ([`ReadingConfig::extrapolated_weight`](crate::readings::ReadingConfig)), so in Foxglove
+//!   ([`ReadingConfig::extrapolated_weight`](vff_core::readings::ReadingConfig)), so in Foxglove
 //!   (colour by intensity, with a decay time) fresh and extrapolated readings are told apart.
 //! - **Forces** are in the VFF's force units; an arrow is `|F| * force_scale` metres long
 //!   (default scale: the attractive force `Fct` draws 0.5 m). The entity's metadata carries
@@ -117,15 +117,15 @@ use std::thread;
 use mcap::records::{MessageHeader, Metadata};
 use mcap::{McapError, WriteOptions, Writer};
 
-use crate::error::{ParamError, non_negative, positive};
-use crate::grid::CertaintyGrid;
-use crate::math::{Pose2, Vec2, angle_diff, atan2, norm, sin_cos, wrap_angle};
-use crate::metrics::{Outcome, Sample};
-use crate::navigator::Navigator;
-use crate::readings::Entry;
-use crate::sim::{Observer, ReadingRecord, SensorKind, Setup, SimMode};
-use crate::vff::Forces;
-use crate::world::{Geometry, Obstacle};
+use vff_core::error::{ParamError, non_negative, positive};
+use vff_core::grid::CertaintyGrid;
+use vff_core::math::{Pose2, Vec2, angle_diff, atan2, norm, sin_cos, wrap_angle};
+use vff_core::metrics::{Outcome, Sample};
+use vff_core::navigator::Navigator;
+use vff_core::readings::Entry;
+use vff_core::sim::{Observer, ReadingRecord, SensorKind, Setup, SimMode};
+use vff_core::vff::Forces;
+use vff_core::world::{Geometry, Obstacle};
 
 /// The JSON Schema documents of the schemas (`schema.rs`).
 mod schema;
@@ -476,7 +476,7 @@ impl RecordScene {
             ("target.position", self.target.x),
             ("target.position", self.target.y),
         ] {
-            let _ = crate::error::finite(name, v)?;
+            let _ = vff_core::error::finite(name, v)?;
         }
         let _ = positive("controller.goal_tolerance", self.goal_tolerance)?;
         let _ = positive("robot.radius", self.robot_radius)?;
@@ -578,7 +578,7 @@ enum Item {
         message: String,
     },
     /// VFH+'s histograms after a command.
-    Histogram(Box<crate::sim::HistogramFrame>),
+    Histogram(Box<vff_core::sim::HistogramFrame>),
 }
 
 /// Builds the messages and writes them with the mcap writer: the back of a [`Recorder`],
@@ -898,13 +898,13 @@ impl<W: Write + Seek + Send + 'static> Recorder<W> {
 
     /// Record one trajectory sample with the navigator's state after it.
     pub fn record_sample(&mut self, sample: &Sample, nav: &Navigator) {
-        if nav.method() == crate::navigator::Method::VfhPlus
+        if nav.method() == vff_core::navigator::Method::VfhPlus
             && sample.t + 1e-9 >= self.next_vfh
             && let Some(d) = nav.vfh().last()
         {
-            self.next_vfh = sample.t + crate::sim::HISTOGRAM_PERIOD;
+            self.next_vfh = sample.t + vff_core::sim::HISTOGRAM_PERIOD;
             let v = nav.vfh();
-            let frame = crate::sim::HistogramFrame {
+            let frame = vff_core::sim::HistogramFrame {
                 t: sample.t,
                 pose: Pose2::new(sample.x, sample.y, sample.theta),
                 sector_width: v.params().sector_width,
@@ -1303,7 +1303,7 @@ impl<W: Write + Seek> Encoder<W> {
     }
 
     /// A [`TOPIC_VFH`] scan of VFH+'s masked histogram (the channel is added at the first).
-    fn histogram(&mut self, h: &crate::sim::HistogramFrame) {
+    fn histogram(&mut self, h: &vff_core::sim::HistogramFrame) {
         if self.error.is_some() || h.masked.is_empty() {
             return;
         }
@@ -1327,7 +1327,7 @@ impl<W: Write + Seek> Encoder<W> {
         };
         let n = h.masked.len();
         let chosen = h.direction.map(|d| {
-            let k = libm::round(wrap_angle(d).rem_euclid(core::f64::consts::TAU) / h.sector_width);
+            let k = (wrap_angle(d).rem_euclid(core::f64::consts::TAU) / h.sector_width).round();
             (k as usize) % n
         });
         let ns = nanos(h.t);
@@ -1756,7 +1756,7 @@ impl<W: Write + Seek> Encoder<W> {
             if a < 0.0 {
                 a += core::f64::consts::TAU;
             }
-            let k = libm::round(a / step);
+            let k = (a / step).round();
             let ok =
                 r.t == first.t && r.pose == first.pose && (a - k * step).abs() < 1e-6 && k >= 0.0;
             let slot = if ok {
@@ -1985,11 +1985,7 @@ fn fresh_intensity(r: &ReadingRecord) -> f64 {
 
 /// `t` seconds as nanoseconds (0 for negative or NaN, saturating above).
 fn nanos(t: f64) -> u64 {
-    if t > 0.0 {
-        libm::round(t * 1e9) as u64
-    } else {
-        0
-    }
+    if t > 0.0 { (t * 1e9).round() as u64 } else { 0 }
 }
 
 /// Appending text to the JSON byte buffer.
@@ -2356,17 +2352,55 @@ fn base64(s: &mut Vec<u8>, data: &[u8]) {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::sim::{NoObserver, RunResult, run};
-    use crate::world::{Motion, Shape, World};
     use alloc::vec;
     use serde_json::Value;
     use std::io::Cursor;
+    use vff_core::sim::{NoObserver, RunResult, run};
+    use vff_core::world::{Motion, Shape, World};
 
+    /// The simulator tests' fixture (vff-core's `sim` tests): start (0, 0, 0), target
+    /// (-1, 1), robot radius 0.1 m, an 8 m x 8 m grid, Fcr 0.003, v_max 0.15 m/s.
     fn setup(world: World, sensor: SensorKind) -> Setup {
-        crate::sim::tests::setup(world, sensor, crate::sim::SimMode::Sampled)
+        use vff_core::grid::GridConfig;
+        use vff_core::navigator::NavigatorConfig;
+        use vff_core::sim::{RobotConfig, SimConfig};
+        use vff_core::sonar::SonarModel;
+        let mut navigator = NavigatorConfig {
+            grid: GridConfig {
+                width: 80,
+                height: 80,
+                origin: Vec2::new(-4.0, -4.0),
+                ..GridConfig::default()
+            },
+            ..NavigatorConfig::default()
+        };
+        navigator.vff.fcr = 0.003;
+        navigator.controller.v_max = 0.15;
+        Setup {
+            world,
+            robot: RobotConfig {
+                start: Pose2::new(0.0, 0.0, 0.0),
+                radius: 0.1,
+            },
+            target: Vec2::new(-1.0, 1.0),
+            navigator,
+            sensor,
+            sonar: SonarModel::default(),
+            sim: SimConfig {
+                mode: SimMode::Sampled,
+                t_max: 60.0,
+                ..SimConfig::default()
+            },
+        }
     }
 
-    use crate::sim::tests::post;
+    /// A post of radius 0.15 m at (-0.5, 0.5), on the line from the start to the target.
+    fn post() -> World {
+        World::new(vec![Obstacle::fixed(
+            Shape::circle(Vec2::new(-0.5, 0.5), 0.15).unwrap(),
+        )])
+        .unwrap()
+    }
 
     fn ideal() -> Setup {
         setup(post(), SensorKind::Ideal { count: 12 })
@@ -2618,7 +2652,7 @@ mod tests {
     #[test]
     fn a_vfh_run_logs_its_histogram_and_a_vff_run_does_not() {
         let mut s = ideal();
-        s.navigator.method = crate::navigator::Method::VfhPlus;
+        s.navigator.method = vff_core::navigator::Method::VfhPlus;
         let (result, bytes) = record(&s, RecordOptions::default());
         let msgs = messages(&bytes);
         let scans: Vec<_> = on(&msgs, TOPIC_VFH).collect();
@@ -3182,7 +3216,7 @@ mod tests {
                 if a < 0.0 {
                     a += core::f64::consts::TAU;
                 }
-                let k = libm::round(a / step) as usize % 12;
+                let k = (a / step).round() as usize % 12;
                 match r.range {
                     Some(d) => {
                         assert!((f(&ranges[k]) - d).abs() < 1e-6, "{k}: {d}");
@@ -3198,7 +3232,7 @@ mod tests {
     fn a_ring_firing_is_one_scan_and_a_cut_firing_keeps_its_readings() {
         let s = setup(post(), SensorKind::Ring { count: 12 });
         let mut rec = Recorder::new(Cursor::new(Vec::new()), &s, RecordOptions::default()).unwrap();
-        let nav = crate::sim::check(&s).unwrap();
+        let nav = vff_core::sim::check(&s).unwrap();
         let reading = |k: usize, t: f64| ReadingRecord {
             t,
             angle: wrap_angle(k as f64 * core::f64::consts::TAU / 12.0),
@@ -3287,7 +3321,7 @@ mod tests {
             })
             .collect();
         let (ax, ay) = (meta["attractive_x"], meta["attractive_y"]);
-        assert!((libm::hypot(ax, ay) - 1.0).abs() < 1e-9);
+        assert!((ax.hypot(ay) - 1.0).abs() < 1e-9);
         let green = e["arrows"]
             .as_array()
             .unwrap()
