@@ -33,7 +33,7 @@
 //! - [`rosmap`]: ROS `map_server` maps (parsing only; the caller reads the files);
 //! - [`sim`]: the closed loop, sampled (the robot as built) or continuous (the paper's
 //!   `ode23` model); [`metrics`]: the outcome and metrics of a run;
-//! - `scenario` (feature `serde`): the TOML scenario format and the built-in scenarios.
+//! - `scenario` (feature `scenario`): the TOML scenario format and the built-in scenarios.
 //!
 //! Run logs (MCAP) are written by the std layer, `vff-io`'s `record` module.
 #![no_std]
@@ -59,7 +59,7 @@ pub mod ode;
 pub mod readings;
 pub mod rosmap;
 pub mod safety;
-#[cfg(feature = "serde")]
+#[cfg(feature = "scenario")]
 pub mod scenario;
 pub mod schedule;
 pub mod sim;
