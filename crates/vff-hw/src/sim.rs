@@ -1468,6 +1468,11 @@ pub struct SimDelay {
 impl DelayNs for SimDelay {
     fn delay_ns(&mut self, ns: u32) {
         let mut s = self.state.borrow_mut();
+        // Following the wall clock, a delay starts from now, as a real one does: the
+        // simulated time may lag behind the wall after a sleep that woke late.
+        if let Some(w) = s.wall_now() {
+            s.advance_to(w);
+        }
         let t = s.time + f64::from(ns) * 1e-9;
         s.wait_wall(t);
         s.time = t;
