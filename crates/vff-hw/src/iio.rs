@@ -27,6 +27,7 @@
 //! against a fake sysfs tree in a temporary directory.
 
 use core::fmt;
+use std::format;
 use std::fs::{self, OpenOptions};
 use std::io::{self, Write as _};
 use std::path::{Path, PathBuf};

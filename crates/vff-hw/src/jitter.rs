@@ -6,6 +6,9 @@
 //! on this machine's clock against the emulated hardware. cyclictest reports the same
 //! quantity (wake-up latency) for a bare timer loop.
 
+use std::format;
+use std::string::String;
+use std::vec;
 use std::vec::Vec;
 
 /// Width of one bin of the histogram, s (1 us).

@@ -33,6 +33,13 @@
 //! - [`sim`]: emulated hardware ([`sim::SimRig`]: an SRF-08 on an emulated I2C bus, stepper
 //!   motors behind emulated pins, a simulated clock) for hardware-in-the-loop runs.
 //!
+//! **The crate is `#![no_std]`.** The four drivers above (`srf08`, `stepper`, `turret`,
+//! `drive`) need only `core`, embedded-hal, vff-core without std and `libm` for their float
+//! functions; everything from [`robot`] on, and the `vff-robot` binary, is behind the default
+//! `std` feature. Build with `default-features = false` for a microcontroller;
+//! `nostd-check/` proves that this builds without std. Unsafe code is denied crate-wide;
+//! only [`rt`] (libc calls) allows it.
+//!
 //! **Units are SI** at every interface: metres, seconds, radians (counter-clockwise,
 //! robot forward axis = 0 for the turret), m/s and rad/s. Motor quantities are in steps,
 //! steps/s and steps/s^2; chip timings in nanoseconds, as the datasheets give them; sensor
@@ -45,26 +52,43 @@
 //! wrapping the bus or pin error; parameter errors are [`vff_core::ParamError`]s naming
 //! the configuration key (`turret.step_rate`, `drive.wheel_radius`, `srf08.max_gain`, ...).
 //! Nothing allocates.
+#![no_std]
+#![deny(unsafe_code)]
 #![warn(missing_docs)]
 
+#[cfg(any(feature = "std", test))]
+extern crate std;
+
+#[cfg(feature = "std")]
 pub mod config;
 pub mod drive;
+#[cfg(feature = "std")]
 pub mod iio;
+#[cfg(feature = "std")]
 pub mod jitter;
 #[cfg(feature = "linux")]
 pub mod linux;
+#[cfg(feature = "std")]
 pub mod record;
+#[cfg(feature = "std")]
 pub mod restart;
+#[cfg(feature = "std")]
 pub mod robot;
+#[cfg(feature = "std")]
+#[allow(unsafe_code)] // mlockall and SCHED_FIFO through libc: the only unsafe in the crate.
 pub mod rt;
+#[cfg(feature = "std")]
 pub mod sim;
 pub mod srf08;
 pub mod stepper;
 pub mod turret;
 mod util;
+#[cfg(feature = "std")]
 pub mod worker;
 
+#[cfg(feature = "std")]
 pub use config::Config;
+#[cfg(feature = "std")]
 pub use robot::{Robot, StopReason};
 
 pub use drive::{DiffDrive, DriveConfig, Odometry, WheelRates, WheelSteps};

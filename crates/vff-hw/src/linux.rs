@@ -31,9 +31,11 @@
 
 use core::fmt;
 use core::time::Duration;
+use std::format;
 use std::path::{Path, PathBuf};
 use std::string::{String, ToString};
 use std::time::Instant;
+use std::vec::Vec;
 
 use embedded_hal::delay::DelayNs;
 use embedded_hal::digital::{self, OutputPin};

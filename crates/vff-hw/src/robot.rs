@@ -63,6 +63,7 @@ use core::fmt;
 use core::sync::atomic::{AtomicBool, Ordering};
 use core::time::Duration;
 use std::boxed::Box;
+use std::format;
 use std::string::{String, ToString};
 use std::sync::Arc;
 use std::time::Instant;

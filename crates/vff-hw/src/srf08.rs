@@ -414,7 +414,7 @@ pub fn range_register_for(max_range_m: f64) -> Result<u8, ParamError> {
     }
     // Work in millimetres; the small tolerance keeps exact multiples (1.075 m) from
     // rounding up to the next register value.
-    let n = ((max_range_m * 1000.0 - RANGE_STEP_MM) / RANGE_STEP_MM - 1e-9).ceil();
+    let n = libm::ceil((max_range_m * 1000.0 - RANGE_STEP_MM) / RANGE_STEP_MM - 1e-9);
     let n = n.max(0.0);
     if n > f64::from(u8::MAX) {
         return Err(err);
@@ -728,6 +728,7 @@ where
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::vec::Vec;
 
     #[test]
     fn addresses_cover_exactly_the_sixteen_legal_ones() {

@@ -703,7 +703,7 @@ impl Ramp {
         let full_accel_steps = self.max_rate * self.max_rate / (2.0 * self.accel);
         let triangular = n < 2.0 * full_accel_steps;
         let (peak, accel_steps) = if triangular {
-            ((self.accel * n).sqrt(), n / 2.0)
+            (libm::sqrt(self.accel * n), n / 2.0)
         } else {
             (self.max_rate, full_accel_steps)
         };
@@ -770,7 +770,7 @@ impl RampProfile {
     fn time_at(&self, k: u64) -> f64 {
         let kf = k as f64;
         if kf <= self.accel_steps {
-            (2.0 * kf / self.accel).sqrt()
+            libm::sqrt(2.0 * kf / self.accel)
         } else {
             self.accel_time + (kf - self.accel_steps) / self.peak
         }
@@ -786,7 +786,7 @@ impl RampProfile {
         let (kf, jf) = (k as f64, j as f64);
         if kf <= self.accel_steps {
             // sqrt(2k/a) - sqrt(2j/a), written without cancellation.
-            (2.0 / self.accel).sqrt() / (kf.sqrt() + jf.sqrt())
+            libm::sqrt(2.0 / self.accel) / (libm::sqrt(kf) + libm::sqrt(jf))
         } else if jf >= self.accel_steps {
             1.0 / self.peak
         } else {
@@ -899,7 +899,7 @@ impl StepAccumulator {
         }
         // A step due within rounding noise of a whole number is taken now: 100 steps/s
         // for 1000 ticks of 1 ms gives exactly 100 steps, not 99 and a carry of 0.99999.
-        let whole = (total + STEP_ROUNDING_SLACK.copysign(total)).trunc();
+        let whole = libm::trunc(total + STEP_ROUNDING_SLACK.copysign(total));
         self.carry = total - whole;
         whole as i64
     }
@@ -908,6 +908,8 @@ impl StepAccumulator {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::vec;
+    use std::vec::Vec;
 
     fn collect(ramp: &Ramp, n: u64) -> Vec<f64> {
         ramp.profile(n).collect()

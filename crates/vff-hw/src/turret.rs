@@ -134,8 +134,8 @@ impl<S: Stepper> Turret<S> {
             // The nearest steps: with a fractional number of steps per turn (a 28BYJ-48's
             // 4075.77) a limit falls between two steps, and the step half a step beyond it
             // is the one that points at the limit's direction (e.g. 180 degrees).
-            min_steps: (config.min_angle * spr).round() as i64,
-            max_steps: (config.max_angle * spr).round() as i64,
+            min_steps: libm::round(config.min_angle * spr) as i64,
+            max_steps: libm::round(config.max_angle * spr) as i64,
             target,
         })
     }
@@ -282,7 +282,7 @@ impl<S: Stepper> Turret<S> {
             return 0.0;
         }
         let from_steps =
-            (self.angle_to_steps(from).round() as i64).clamp(self.min_steps, self.max_steps);
+            (libm::round(self.angle_to_steps(from)) as i64).clamp(self.min_steps, self.max_steps);
         let steps = (self.resolve(from_steps, to) - from_steps).unsigned_abs();
         if steps == 0 {
             0.0
@@ -319,7 +319,7 @@ impl<S: Stepper> Turret<S> {
     }
 
     fn fit(&self, angle: f64) -> Option<i64> {
-        let s = self.angle_to_steps(angle).round();
+        let s = libm::round(self.angle_to_steps(angle));
         if s >= self.min_steps as f64 && s <= self.max_steps as f64 {
             Some(s as i64)
         } else {
