@@ -123,7 +123,7 @@ use vff_core::math::{Pose2, Vec2, angle_diff, atan2, norm, sin_cos, wrap_angle};
 use vff_core::metrics::{Outcome, Sample};
 use vff_core::navigator::Navigator;
 use vff_core::readings::Entry;
-use vff_core::sim::{Observer, ReadingRecord, SensorKind, Setup, SimMode};
+use vff_core::sim::{Observer, ReadingRecord, SensorKind, Setup, Severity, SimMode};
 use vff_core::vff::Forces;
 use vff_core::world::{Geometry, Obstacle};
 
@@ -1903,8 +1903,23 @@ impl<W: Write + Seek + Send + 'static> Observer for Recorder<W> {
         self.record_reading(reading, navigator);
     }
 
+    fn on_message(&mut self, t: f64, severity: Severity, text: &str) {
+        self.log(t, LogLevel::from(severity), text);
+    }
+
     fn on_outcome(&mut self, outcome: &Outcome) {
         self.record_outcome(outcome);
+    }
+}
+
+impl From<Severity> for LogLevel {
+    fn from(s: Severity) -> Self {
+        match s {
+            Severity::Info => Self::Info,
+            Severity::Warning => Self::Warning,
+            Severity::Error => Self::Error,
+            Severity::Fatal => Self::Fatal,
+        }
     }
 }
 

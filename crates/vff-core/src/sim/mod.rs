@@ -332,15 +332,35 @@ pub struct ReadingRecord {
     pub pose: Pose2,
 }
 
-/// Hooks into a running simulation: recording, progress, cancellation.
+/// How much an [`Observer::on_message`] matters.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub enum Severity {
+    /// Worth knowing: an arrival, a stop that was asked for.
+    Info,
+    /// Something went wrong that the loop copes with: a sensor fault, an overrun, a stop at
+    /// the time limit.
+    Warning,
+    /// A failure that stopped the robot.
+    Error,
+    /// A failure that leaves the robot unsafe (a motor that could not be de-energised).
+    Fatal,
+}
+
+/// Hooks into every loop that produces samples and readings: the simulator ([`run`]), the
+/// robot loop and its hardware-in-the-loop runs (vff-hw's `Robot::run_until_observed`).
+/// A recorder, a progress bar or a live view plugs into any of them the same way.
 ///
 /// All methods have empty defaults.
 pub trait Observer {
-    /// A trajectory sample was recorded (every control update). `navigator` is the
-    /// navigator's state after the update.
+    /// A trajectory sample was recorded (every control update; on a robot every drive
+    /// command, at the odometry pose). `navigator` is the navigator's state after the
+    /// update.
     fn on_sample(&mut self, _sample: &Sample, _navigator: &Navigator) {}
     /// A reading was taken and handed to the navigator.
     fn on_reading(&mut self, _reading: &ReadingRecord, _navigator: &Navigator) {}
+    /// Something happened at time `t` (s) that is not a sample or a reading, said in
+    /// `text` (the robot loop's faults, overruns and stops; the simulator sends none).
+    fn on_message(&mut self, _t: f64, _severity: Severity, _text: &str) {}
     /// The run ended.
     fn on_outcome(&mut self, _outcome: &Outcome) {}
     /// Called at every control update; return `false` to cancel the run.
