@@ -23,8 +23,9 @@
 //!   [`linux::build_robot`], which builds the configured robot on real hardware.
 //! - [`restart`]: the run-state file that keeps a restart from driving off with a wrong
 //!   pose.
-//! - [`record`]: the robot's run as an MCAP log ([`record::RunRecorder`], vff-core's
-//!   recorder fed from the loop's events).
+//! - [`record`]: the robot's run as an MCAP log ([`record::RunRecorder`], vff-io's
+//!   recorder as the loop's observer: the same `vff_core::sim::Observer` the simulator
+//!   takes, handed to `Robot::run_until_observed`).
 //! - [`jitter`]: the distribution of the loop's tick lateness ([`jitter::TickJitter`]),
 //!   for `vff-robot --report-jitter`.
 //! - [`worker`]: any [`robot::RangeSensor`] on a worker thread with a deadline

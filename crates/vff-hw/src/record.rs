@@ -1,5 +1,5 @@
-//! The robot's run as an MCAP log that Foxglove opens: vff-core's
-//! [`Recorder`] fed from the robot loop's [`Event`]s.
+//! The robot's run as an MCAP log that Foxglove opens: vff-io's [`Recorder`] as the robot
+//! loop's [`Observer`], the way the simulator takes it.
 //!
 //! The topics are the simulator's ([`vff_io::record::TOPICS`]):
 //! - `/robot/pose` and `/tf` (`world -> robot`) at every drive command, with the
@@ -20,18 +20,13 @@
 //! ([`Recorder::request_flush`](vff_io::record::Recorder::request_flush)).
 //!
 //! ```no_run
-//! # fn demo(config: &vff_hw::Config, robot: vff_hw::sim::SimRobot) -> Result<(), Box<dyn std::error::Error>> {
-//! use std::{cell::RefCell, rc::Rc};
+//! # fn demo(config: &vff_hw::Config, mut robot: vff_hw::sim::SimRobot) -> Result<(), Box<dyn std::error::Error>> {
 //! use vff_io::record::RecordOptions;
 //! use vff_hw::record::{RunRecorder, robot_scene};
 //! let scene = robot_scene(config, vff_core::Vec2::new(-1.0, 1.0), Vec::new(), 0.96);
-//! let rec = Rc::new(RefCell::new(Some(RunRecorder::create("run.mcap", scene, RecordOptions::default())?)));
-//! let sink = rec.clone();
-//! let mut robot = robot.with_observer(move |e, nav| {
-//!     if let Some(r) = sink.borrow_mut().as_mut() { r.on_event(e, nav) }
-//! });
-//! let _ = robot.run_until(60.0)?;
-//! if let Some(r) = rec.borrow_mut().take() { r.finish()?; }
+//! let mut rec = RunRecorder::create("run.mcap", scene, RecordOptions::default())?;
+//! let _ = robot.run_until_observed(60.0, &mut rec)?;
+//! rec.finish()?;
 //! # Ok(()) }
 //! ```
 
@@ -44,15 +39,13 @@ use std::string::{String, ToString};
 use std::vec::Vec;
 
 use vff_core::Vec2;
-use vff_core::math::wrap_angle;
 use vff_core::metrics::{Outcome, Sample};
 use vff_core::navigator::Navigator;
-use vff_core::sim::{ReadingRecord, SensorKind};
+use vff_core::sim::{Observer, ReadingRecord, SensorKind, Severity};
 use vff_core::world::Obstacle;
 use vff_io::record::{LogLevel, RecordError, RecordOptions, RecordScene, Recorder};
 
 use crate::config::{Config, SensorBackend};
-use crate::robot::{Event, EventKind, StopReason};
 
 /// Default interval between flushes of the log, s of loop time.
 pub const DEFAULT_FLUSH_INTERVAL: f64 = 5.0;
@@ -111,9 +104,11 @@ pub fn robot_scene(
     }
 }
 
-/// Records a robot run; feed it every event with [`RunRecorder::on_event`] (a
-/// [`Robot::with_observer`](crate::robot::Robot::with_observer) closure), then
-/// [`RunRecorder::finish`].
+/// Records a robot run: the [`Observer`] of
+/// [`Robot::run_until_observed`](crate::robot::Robot::run_until_observed) (and its
+/// `step_observed` / `halt_observed`), then [`RunRecorder::finish`]. It is the simulator's
+/// [`Recorder`], counting what it records and flushing the log every
+/// [`RunRecorder::flush_interval`] s of loop time.
 pub struct RunRecorder<W: Write + Seek> {
     recorder: Recorder<W>,
     flush_interval: f64,
@@ -194,67 +189,8 @@ impl<W: Write + Seek + Send + 'static> RunRecorder<W> {
         self.recorder.error()
     }
 
-    /// Record `event` with the navigator's state `nav` after it.
-    pub fn on_event(&mut self, event: &Event, nav: &Navigator) {
-        let t = event.time;
-        match &event.kind {
-            EventKind::Started { .. } => {
-                // vff-core's recorder logged the start with the scene.
-            }
-            EventKind::Command { pose, command } => {
-                let sample = Sample {
-                    t,
-                    x: pose.x,
-                    y: pose.y,
-                    theta: pose.theta,
-                    v: command.v,
-                    omega: command.omega,
-                    // Unknown on a robot: nothing measures it.
-                    clearance: f64::INFINITY,
-                };
-                self.recorder.record_sample(&sample, nav);
-                self.commands += 1;
-            }
-            EventKind::Reading { pose, angle, range } => {
-                let reading = ReadingRecord {
-                    t,
-                    angle: *angle,
-                    bearing: wrap_angle(pose.theta + angle),
-                    range: *range,
-                    pose: *pose,
-                };
-                self.recorder.record_reading(&reading, nav);
-                self.readings += 1;
-            }
-            EventKind::SensorFault { .. }
-            | EventKind::Overrun { .. }
-            | EventKind::CommandExpired { .. } => {
-                self.log(event, LogLevel::Warning);
-            }
-            EventKind::Error { .. } => self.log(event, LogLevel::Error),
-            EventKind::ReleaseFailed { .. } => self.log(event, LogLevel::Fatal),
-            EventKind::Stopped { reason, .. } => {
-                let level = match reason {
-                    StopReason::Arrived => LogLevel::Info,
-                    StopReason::Shutdown | StopReason::TimeLimit | StopReason::Requested => {
-                        LogLevel::Warning
-                    }
-                    _ => LogLevel::Error,
-                };
-                self.log(event, level);
-                // The simulator's outcome events, where a robot stop is one: they also
-                // write the final grid and path.
-                match reason {
-                    StopReason::Arrived => {
-                        self.recorder.record_outcome(&Outcome::Reached { time: t })
-                    }
-                    StopReason::TimeLimit => {
-                        self.recorder.record_outcome(&Outcome::Timeout { time: t })
-                    }
-                    _ => {}
-                }
-            }
-        }
+    /// Ask the writer thread for a flush when `flush_interval` has passed since the last.
+    fn maybe_flush(&mut self, t: f64) {
         if t - self.last_flush >= self.flush_interval {
             self.last_flush = t;
             // A failed flush is kept as the recorder's error and reported by `finish`.
@@ -277,13 +213,27 @@ impl<W: Write + Seek + Send + 'static> RunRecorder<W> {
     pub fn finish(self) -> Result<W, RecordError> {
         self.recorder.finish()
     }
+}
 
-    fn log(&mut self, event: &Event, level: LogLevel) {
-        // The event's own text without its `[   t s] ` prefix: the message has its time.
-        let line = event.to_string();
-        let text = line
-            .split_once("] ")
-            .map_or(line.as_str(), |(_, rest)| rest);
-        self.recorder.log(event.time, level, text);
+impl<W: Write + Seek + Send + 'static> Observer for RunRecorder<W> {
+    fn on_sample(&mut self, sample: &Sample, nav: &Navigator) {
+        self.recorder.record_sample(sample, nav);
+        self.commands += 1;
+        self.maybe_flush(sample.t);
+    }
+
+    fn on_reading(&mut self, reading: &ReadingRecord, nav: &Navigator) {
+        self.recorder.record_reading(reading, nav);
+        self.readings += 1;
+        self.maybe_flush(reading.t);
+    }
+
+    fn on_message(&mut self, t: f64, severity: Severity, text: &str) {
+        self.recorder.log(t, LogLevel::from(severity), text);
+        self.maybe_flush(t);
+    }
+
+    fn on_outcome(&mut self, outcome: &Outcome) {
+        self.recorder.record_outcome(outcome);
     }
 }

@@ -67,6 +67,7 @@ use std::format;
 use std::string::{String, ToString};
 use std::sync::Arc;
 use std::time::Instant;
+use std::vec::Vec;
 
 use embedded_hal::delay::DelayNs;
 use embedded_hal::digital::OutputPin;
@@ -74,8 +75,11 @@ use embedded_hal::i2c::I2c;
 use vff_core::ParamError;
 use vff_core::control::Command;
 use vff_core::error::{non_negative, positive};
+use vff_core::math::wrap_angle;
 use vff_core::math::{Pose2, Vec2, angle_diff};
+use vff_core::metrics::{Outcome, Sample};
 use vff_core::navigator::{Navigator, Reading};
+use vff_core::sim::{Observer, ReadingRecord, Severity};
 
 use crate::drive::{self, DiffDrive};
 use crate::srf08::{self, Srf08, Unit};
@@ -706,6 +710,69 @@ impl Event {
     }
 }
 
+impl Event {
+    /// Hand the event to `observer`, with the navigator's state `nav` after it, the way the
+    /// simulator hands it its samples and readings: a drive command is a sample at the
+    /// odometry pose (its clearance unknown: infinite), a reading a reading; faults,
+    /// overruns, errors and the stop are messages (without the time prefix of the log
+    /// line); a stop on arrival or at the time limit is also the run's outcome. The start
+    /// is nothing: the observer knows it from its own setup.
+    pub fn deliver(&self, nav: &Navigator, observer: &mut dyn Observer) {
+        let t = self.time;
+        let severity = match &self.kind {
+            EventKind::Started { .. } => return,
+            EventKind::Command { pose, command } => {
+                let sample = Sample {
+                    t,
+                    x: pose.x,
+                    y: pose.y,
+                    theta: pose.theta,
+                    v: command.v,
+                    omega: command.omega,
+                    clearance: f64::INFINITY,
+                };
+                observer.on_sample(&sample, nav);
+                return;
+            }
+            EventKind::Reading { pose, angle, range } => {
+                let reading = ReadingRecord {
+                    t,
+                    angle: *angle,
+                    bearing: wrap_angle(pose.theta + angle),
+                    range: *range,
+                    pose: *pose,
+                };
+                observer.on_reading(&reading, nav);
+                return;
+            }
+            EventKind::SensorFault { .. }
+            | EventKind::Overrun { .. }
+            | EventKind::CommandExpired { .. } => Severity::Warning,
+            EventKind::Error { .. } => Severity::Error,
+            EventKind::ReleaseFailed { .. } => Severity::Fatal,
+            EventKind::Stopped { reason, .. } => match reason {
+                StopReason::Arrived => Severity::Info,
+                StopReason::Shutdown | StopReason::TimeLimit | StopReason::Requested => {
+                    Severity::Warning
+                }
+                _ => Severity::Error,
+            },
+        };
+        let line = self.to_string();
+        let text = line
+            .split_once("] ")
+            .map_or(line.as_str(), |(_, rest)| rest);
+        observer.on_message(t, severity, text);
+        if let EventKind::Stopped { reason, .. } = &self.kind {
+            match reason {
+                StopReason::Arrived => observer.on_outcome(&Outcome::Reached { time: t }),
+                StopReason::TimeLimit => observer.on_outcome(&Outcome::Timeout { time: t }),
+                _ => {}
+            }
+        }
+    }
+}
+
 impl fmt::Display for Event {
     /// One log line: `[  12.345 s] stop: ...`.
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
@@ -852,10 +919,6 @@ const OVERRUN_LOG_INTERVAL: f64 = 1.0;
 /// The type of the structured log sink.
 pub type LogSink = Box<dyn FnMut(&Event)>;
 
-/// The type of an observer: every [`Event`] with the navigator's state after it (for
-/// recording the run, see [`crate::record`]).
-pub type ObserverSink = Box<dyn FnMut(&Event, &Navigator)>;
-
 /// The robot: a [`Navigator`] driving a sensor, a turret and a drive on a clock. See the
 /// [module docs](self).
 pub struct Robot<S, T, D, C>
@@ -874,7 +937,10 @@ where
     shutdown: Option<Arc<AtomicBool>>,
     watchdog: Option<Box<dyn Watchdog>>,
     log: Option<LogSink>,
-    observer: Option<ObserverSink>,
+    /// Whether [`Robot::emit`] keeps events for an observer (inside the `*_observed` calls).
+    collecting: bool,
+    /// The events of the current observed call, handed over at its end.
+    pending: Vec<Event>,
     phase: Phase,
     t0: f64,
     tick_index: u64,
@@ -946,7 +1012,8 @@ where
             shutdown: None,
             watchdog: None,
             log: None,
-            observer: None,
+            collecting: false,
+            pending: Vec::new(),
             phase: Phase::Idle,
             t0: 0.0,
             tick_index: 0,
@@ -986,13 +1053,6 @@ where
     /// Send every [`Event`] to `sink`.
     pub fn with_log(mut self, sink: impl FnMut(&Event) + 'static) -> Self {
         self.log = Some(Box::new(sink));
-        self
-    }
-
-    /// Send every [`Event`] with the navigator's state after it to `observer` (after the
-    /// log sink has seen it), e.g. a [`crate::record::RunRecorder`].
-    pub fn with_observer(mut self, observer: impl FnMut(&Event, &Navigator) + 'static) -> Self {
-        self.observer = Some(Box::new(observer));
         self
     }
 
@@ -1150,16 +1210,73 @@ where
     }
 
     fn emit(&mut self, time: f64, kind: EventKind) {
-        if self.log.is_none() && self.observer.is_none() {
+        if self.log.is_none() && !self.collecting {
             return;
         }
         let event = Event { time, kind };
         if let Some(log) = self.log.as_mut() {
             log(&event);
         }
-        if let Some(observer) = self.observer.as_mut() {
-            observer(&event, &self.nav);
+        if self.collecting {
+            self.pending.push(event);
         }
+    }
+
+    /// Run `f` on the robot collecting its events, then hand them to `observer` with the
+    /// navigator's state after `f` (see [`Event::deliver`]).
+    fn observed<R>(&mut self, observer: &mut dyn Observer, f: impl FnOnce(&mut Self) -> R) -> R {
+        self.collecting = true;
+        let result = f(self);
+        self.collecting = false;
+        let mut events = core::mem::take(&mut self.pending);
+        for e in &events {
+            e.deliver(&self.nav, observer);
+        }
+        events.clear();
+        self.pending = events;
+        result
+    }
+
+    /// [`Robot::step`] with `observer` hooked in, as the simulator's [`vff_core::sim::run`]
+    /// takes one: it sees the tick's drive command as a sample, its reading, its faults and
+    /// the stop ([`Event::deliver`]). When the observer's `keep_going` says no, the robot
+    /// halts with [`StopReason::Requested`] instead of ticking.
+    pub fn step_observed(
+        &mut self,
+        observer: &mut dyn Observer,
+    ) -> Result<Status, RobotFault<T, D>> {
+        if self.stopped.is_none() && !observer.keep_going(self.clock.now()) {
+            return self
+                .halt_observed(StopReason::Requested, observer)
+                .map(|()| self.status());
+        }
+        self.observed(observer, Self::step)
+    }
+
+    /// [`Robot::run_until`] with `observer` hooked in (see [`Robot::step_observed`]).
+    pub fn run_until_observed(
+        &mut self,
+        t_end: f64,
+        observer: &mut dyn Observer,
+    ) -> Result<Status, RobotFault<T, D>> {
+        loop {
+            if let Some(r) = self.stopped {
+                return Ok(Status::Stopped(r));
+            }
+            if self.tick_index > 0 && self.clock.now() >= t_end {
+                return Ok(Status::Running);
+            }
+            let _ = self.step_observed(observer)?;
+        }
+    }
+
+    /// [`Robot::halt`] with `observer` hooked in: it sees the stop.
+    pub fn halt_observed(
+        &mut self,
+        reason: StopReason,
+        observer: &mut dyn Observer,
+    ) -> Result<(), RobotFault<T, D>> {
+        self.observed(observer, |r| r.halt(reason))
     }
 
     fn begin(&mut self, now: f64) {

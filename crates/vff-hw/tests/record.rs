@@ -2,23 +2,18 @@
 
 mod support;
 
-use core::cell::RefCell;
 use std::io::Cursor;
-use std::rc::Rc;
 
 use support::{TARGET, post_world, rig_config, test_config};
 use vff_core::Vec2;
-use vff_core::navigator::Navigator;
 use vff_core::sonar::SonarModel;
 use vff_hw::record::{RunRecorder, robot_scene};
-use vff_hw::robot::{Event, Status, StopReason};
+use vff_hw::robot::{Status, StopReason};
 use vff_hw::sim::{Faults, SimRig, build_robot};
 use vff_io::record::{
     Compression, RecordOptions, TOPIC_EVENTS, TOPIC_GRID, TOPIC_POSE, TOPIC_SONAR, TOPIC_WORLD,
     TOPICS, summarize,
 };
-
-type Shared = Rc<RefCell<Option<RunRecorder<Cursor<Vec<u8>>>>>>;
 
 /// A HIL run of the post world recorded into memory (chunks uncompressed, so the JSON
 /// text can be searched); the run's status and stats and the log bytes.
@@ -31,37 +26,29 @@ fn recorded_run(faults: Faults, t_end: f64) -> (Status, vff_hw::robot::Stats, Ve
         post_world().obstacles().to_vec(),
         SonarModel::default().beam_width,
     );
-    let rec: Shared = Rc::new(RefCell::new(Some(
-        RunRecorder::new(
-            Cursor::new(Vec::new()),
-            scene,
-            RecordOptions {
-                compression: Compression::None,
-                ..RecordOptions::default()
-            },
-        )
-        .unwrap(),
-    )));
-    let sink = rec.clone();
+    let mut rec = RunRecorder::new(
+        Cursor::new(Vec::new()),
+        scene,
+        RecordOptions {
+            compression: Compression::None,
+            ..RecordOptions::default()
+        },
+    )
+    .unwrap();
     let rig = SimRig::new(rig_config(&c, post_world())).unwrap();
-    let mut robot =
-        build_robot(&rig, &c, target)
-            .unwrap()
-            .with_observer(move |e: &Event, nav: &Navigator| {
-                if let Some(r) = sink.borrow_mut().as_mut() {
-                    r.on_event(e, nav);
-                }
-            });
+    let mut robot = build_robot(&rig, &c, target).unwrap();
     rig.set_faults(faults).unwrap();
-    let mut status = robot.run_until(t_end).unwrap();
+    let mut status = robot.run_until_observed(t_end, &mut rec).unwrap();
     if status == Status::Running {
-        robot.halt(StopReason::TimeLimit).unwrap();
+        robot
+            .halt_observed(StopReason::TimeLimit, &mut rec)
+            .unwrap();
         status = robot.status();
     }
     let stats = robot.stats();
-    let r = rec.borrow_mut().take().unwrap();
-    assert_eq!(r.commands(), stats.commands);
-    let bytes = r.finish().unwrap().into_inner();
+    assert_eq!(rec.commands(), stats.commands);
+    assert_eq!(rec.readings(), stats.readings);
+    let bytes = rec.finish().unwrap().into_inner();
     (status, stats, bytes)
 }
 
@@ -113,4 +100,83 @@ fn the_stop_reason_is_an_event() {
         "the stop reason is not in the log"
     );
     assert!(text.contains("sensor fault 5/5"));
+}
+
+/// An observer that counts what it is shown and cancels the run after `cancel_after` s.
+#[derive(Default)]
+struct Counter {
+    samples: u64,
+    readings: u64,
+    messages: Vec<(vff_core::sim::Severity, String)>,
+    outcomes: Vec<&'static str>,
+    cancel_after: Option<f64>,
+}
+
+impl vff_core::sim::Observer for Counter {
+    fn on_sample(&mut self, _: &vff_core::metrics::Sample, _: &vff_core::navigator::Navigator) {
+        self.samples += 1;
+    }
+    fn on_reading(&mut self, _: &vff_core::sim::ReadingRecord, _: &vff_core::navigator::Navigator) {
+        self.readings += 1;
+    }
+    fn on_message(&mut self, _t: f64, severity: vff_core::sim::Severity, text: &str) {
+        self.messages.push((severity, text.to_owned()));
+    }
+    fn on_outcome(&mut self, outcome: &vff_core::metrics::Outcome) {
+        self.outcomes.push(outcome.name());
+    }
+    fn keep_going(&mut self, t: f64) -> bool {
+        self.cancel_after.is_none_or(|limit| t < limit)
+    }
+}
+
+#[test]
+fn one_observer_watches_the_robot_loop_and_the_simulator_alike() {
+    let c = test_config();
+    let target = Vec2::new(TARGET[0], TARGET[1]);
+    // The robot loop against the emulation.
+    let rig = SimRig::new(rig_config(&c, post_world())).unwrap();
+    let mut robot = build_robot(&rig, &c, target).unwrap();
+    let mut seen = Counter::default();
+    let status = robot.run_until_observed(60.0, &mut seen).unwrap();
+    assert_eq!(status, Status::Stopped(StopReason::Arrived));
+    let stats = robot.stats();
+    assert_eq!(
+        (seen.samples, seen.readings),
+        (stats.commands, stats.readings)
+    );
+    assert_eq!(seen.outcomes, ["reached"]);
+    let (severity, text) = seen.messages.last().unwrap();
+    assert_eq!(*severity, vff_core::sim::Severity::Info);
+    assert!(text.starts_with("stop: arrived"), "{text}");
+    // The same observer type on the simulator.
+    let mut setup = vff_core::scenario::Scenario::builtin("paper-fig2b")
+        .unwrap()
+        .unwrap()
+        .to_setup()
+        .unwrap();
+    setup.sim.t_max = 60.0;
+    let mut sim_seen = Counter::default();
+    let result = vff_core::sim::run(&setup, &mut sim_seen).unwrap();
+    assert_eq!(sim_seen.readings as usize, result.readings.len());
+    assert_eq!(sim_seen.outcomes, [result.outcome.name()]);
+    // An observer that says stop halts the robot as a request, and sees the stop.
+    let rig = SimRig::new(rig_config(&c, post_world())).unwrap();
+    let mut robot = build_robot(&rig, &c, target).unwrap();
+    let mut impatient = Counter {
+        cancel_after: Some(1.0),
+        ..Counter::default()
+    };
+    let status = robot.run_until_observed(60.0, &mut impatient).unwrap();
+    assert_eq!(status, Status::Stopped(StopReason::Requested));
+    assert!(rig.time() < 1.1, "{}", rig.time());
+    assert!(
+        impatient
+            .messages
+            .last()
+            .is_some_and(|(s, t)| *s == vff_core::sim::Severity::Warning && t.starts_with("stop")),
+        "{:?}",
+        impatient.messages
+    );
+    assert!(impatient.outcomes.is_empty());
 }

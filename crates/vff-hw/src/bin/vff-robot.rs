@@ -1,20 +1,18 @@
 //! `vff-robot`: the VFF robot, on its hardware or hardware-in-the-loop against emulated
 //! hardware in a simulated world. Run `vff-robot --help` for the options and exit codes.
 
-use core::cell::RefCell;
 use core::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::fs::File;
 use std::io::{BufWriter, Write as _};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
-use std::rc::Rc;
 use std::sync::Arc;
 use std::time::Instant;
 
 use vff_core::Vec2;
 use vff_core::math::Pose2;
 use vff_core::metrics::Outcome;
-use vff_core::navigator::Navigator;
+use vff_core::sim::{NoObserver, Observer};
 use vff_core::sonar::SonarModel;
 use vff_core::world::{Obstacle, Shape, World};
 use vff_hw::config::Config;
@@ -345,8 +343,8 @@ fn main() -> ExitCode {
     }
 }
 
-/// The recorder shared by the robot's observer and the end of the run.
-type SharedRecorder = Rc<RefCell<Option<RunRecorder<BufWriter<File>>>>>;
+/// The log of `--record`.
+type LogRecorder = RunRecorder<BufWriter<File>>;
 
 /// Create the log of `--record` before anything moves.
 fn create_recorder(
@@ -355,16 +353,15 @@ fn create_recorder(
     target: Vec2,
     obstacles: Vec<Obstacle>,
     beam_width: f64,
-) -> Result<SharedRecorder, Fail> {
+) -> Result<LogRecorder, Fail> {
     let scene = robot_scene(config, target, obstacles, beam_width);
-    let rec = RunRecorder::create(path, scene, RecordOptions::default())
-        .map_err(|e| Fail(exit::IO, format!("--record: {e}")))?;
-    Ok(Rc::new(RefCell::new(Some(rec))))
+    RunRecorder::create(path, scene, RecordOptions::default())
+        .map_err(|e| Fail(exit::IO, format!("--record: {e}")))
 }
 
 /// Finish the log; `Some(message)` if that failed.
-fn finish_recorder(rec: Option<&SharedRecorder>) -> Option<(String, u32, bool)> {
-    let rec = rec?.borrow_mut().take()?;
+fn finish_recorder(rec: Option<LogRecorder>) -> Option<(String, u32, bool)> {
+    let rec = rec?;
     let count = rec.message_count();
     match rec.finish() {
         Ok(_) => Some((String::new(), count, true)),
@@ -562,12 +559,11 @@ fn go_realtime(args: &Args) {
     }
 }
 
-/// Attach the shutdown flag, the log, the recorder and the systemd notifier to `robot`.
+/// Attach the shutdown flag, the log and the systemd notifier to `robot`.
 fn decorate<S, T, D, C>(
     robot: Robot<S, T, D, C>,
     shutdown: &Arc<AtomicBool>,
     args: &Args,
-    rec: Option<&SharedRecorder>,
     logger: &Logger,
 ) -> Robot<S, T, D, C>
 where
@@ -579,26 +575,20 @@ where
     let mut robot = robot
         .with_shutdown_flag(shutdown.clone())
         .with_log(logger.sink(args.verbose, args.quiet));
-    if let Some(rec) = rec {
-        let sink = rec.clone();
-        robot = robot.with_observer(move |e: &Event, nav: &Navigator| {
-            if let Some(r) = sink.borrow_mut().as_mut() {
-                r.on_event(e, nav);
-            }
-        });
-    }
     if let Some(n) = SdNotify::from_env() {
         robot = robot.with_watchdog(n);
     }
     robot
 }
 
-/// Run `robot` until its clock reaches `until` (s) or it halts, as [`Robot::run_until`];
-/// with `jitter`, tick by tick, recording how late each tick started.
+/// Run `robot` until its clock reaches `until` (s) or it halts, as
+/// [`Robot::run_until_observed`] with `observer`; with `jitter`, tick by tick, recording how
+/// late each tick started.
 fn run_for<S, T, D, C>(
     robot: &mut Robot<S, T, D, C>,
     until: f64,
     jitter: Option<&mut TickJitter>,
+    observer: &mut dyn Observer,
 ) -> Result<Status, RobotFault<T, D>>
 where
     S: RangeSensor,
@@ -607,10 +597,10 @@ where
     C: Clock,
 {
     let Some(jitter) = jitter else {
-        return robot.run_until(until);
+        return robot.run_until_observed(until, observer);
     };
     loop {
-        let status = robot.step()?;
+        let status = robot.step_observed(observer)?;
         jitter.record(robot.tick_lateness());
         if status != Status::Running || robot.clock().now() >= until {
             return Ok(status);
@@ -639,7 +629,7 @@ fn exit_code(status: &Result<StopReason, String>) -> u8 {
 fn report_recording(
     out: &mut impl std::io::Write,
     path: Option<&Path>,
-    rec: Option<&SharedRecorder>,
+    rec: Option<LogRecorder>,
     code: u8,
 ) -> u8 {
     let (Some(path), Some((error, count, ok))) = (path, finish_recorder(rec)) else {
@@ -735,7 +725,7 @@ fn run_hardware(args: &Args, config_path: &Path, config: Config) -> Result<u8, F
         config.robot.start.position(),
     )?;
     check_in_grid(&config, config_path, "the target", target)?;
-    let rec = match &args.record {
+    let mut rec = match &args.record {
         Some(path) => Some(create_recorder(
             path,
             &config,
@@ -750,7 +740,12 @@ fn run_hardware(args: &Args, config_path: &Path, config: Config) -> Result<u8, F
     let robot = vff_hw::linux::build_robot(&config, target)
         .map_err(|e| Fail(exit::SAFETY_STOP, format!("setting up the hardware: {e}")))?;
     let logger = Logger::spawn()?;
-    let mut robot = decorate(robot, &signals.shutdown, args, rec.as_ref(), &logger);
+    let mut robot = decorate(robot, &signals.shutdown, args, &logger);
+    let mut none = NoObserver;
+    let observer: &mut dyn Observer = match rec.as_mut() {
+        Some(r) => r,
+        None => &mut none,
+    };
     if let Some(steps) = turret_steps {
         // The last run ended cleanly; the released turret stayed where it was.
         robot.turret_mut().stepper_mut().set_position(steps);
@@ -763,14 +758,14 @@ fn run_hardware(args: &Args, config_path: &Path, config: Config) -> Result<u8, F
     let mut jitter = args.report_jitter.then(TickJitter::new);
     let status = loop {
         let now = robot.clock().now();
-        match run_for(&mut robot, now + 0.5, jitter.as_mut()) {
+        match run_for(&mut robot, now + 0.5, jitter.as_mut(), observer) {
             Ok(Status::Stopped(r)) => break Ok(r),
             Ok(Status::Running) => {}
             Err(e) => break Err(e.to_string()),
         }
         if wall.elapsed().as_secs_f64() >= t_max {
             break robot
-                .halt(StopReason::TimeLimit)
+                .halt_observed(StopReason::TimeLimit, observer)
                 .map(|()| StopReason::TimeLimit)
                 .map_err(|e| e.to_string());
         }
@@ -813,12 +808,7 @@ fn run_hardware(args: &Args, config_path: &Path, config: Config) -> Result<u8, F
         stats.max_lateness * 1e3
     );
     report_jitter(&mut out, jitter.as_ref(), "the robot's clock");
-    let code = report_recording(
-        &mut out,
-        args.record.as_deref(),
-        rec.as_ref(),
-        exit_code(&status),
-    );
+    let code = report_recording(&mut out, args.record.as_deref(), rec, exit_code(&status));
     let _ = out.flush();
     Ok(code)
 }
@@ -848,7 +838,7 @@ fn run_sim(args: &Args, config_path: &Path, mut config: Config, sim: &str) -> Re
             ),
         ));
     }
-    let rec = match &args.record {
+    let mut rec = match &args.record {
         Some(path) => Some(create_recorder(
             path, &config, target, obstacles, beam_width,
         )?),
@@ -860,7 +850,12 @@ fn run_sim(args: &Args, config_path: &Path, mut config: Config, sim: &str) -> Re
     let robot = build_robot(&rig, &config, target)
         .map_err(|e| Fail(exit::SAFETY_STOP, format!("building the robot: {e}")))?;
     let logger = Logger::spawn()?;
-    let mut robot = decorate(robot, &signals.shutdown, args, rec.as_ref(), &logger);
+    let mut robot = decorate(robot, &signals.shutdown, args, &logger);
+    let mut none = NoObserver;
+    let observer: &mut dyn Observer = match rec.as_mut() {
+        Some(r) => r,
+        None => &mut none,
+    };
 
     let t_max = args.t_max.unwrap_or(SIM_T_MAX);
     let mut jitter = args.report_jitter.then(TickJitter::new);
@@ -874,7 +869,7 @@ fn run_sim(args: &Args, config_path: &Path, mut config: Config, sim: &str) -> Re
     let status = loop {
         let now = rig.time();
         let until = (now + SIM_CHUNK).min(t_max);
-        match run_for(&mut robot, until, jitter.as_mut()) {
+        match run_for(&mut robot, until, jitter.as_mut(), observer) {
             Ok(Status::Stopped(r)) => break Ok(r),
             Ok(Status::Running) => {}
             Err(e) => {
@@ -884,22 +879,18 @@ fn run_sim(args: &Args, config_path: &Path, mut config: Config, sim: &str) -> Re
         if let Some(c) = rig.collision() {
             collided = true;
             let halted = robot
-                .halt(StopReason::Requested)
+                .halt_observed(StopReason::Requested, observer)
                 .map(|()| StopReason::Requested)
                 .map_err(|e| e.to_string());
-            if let Some(r) = rec.as_ref()
-                && let Some(r) = r.borrow_mut().as_mut()
-            {
-                r.record_outcome(&Outcome::Collided {
-                    time: c.time,
-                    position: c.position,
-                });
-            }
+            observer.on_outcome(&Outcome::Collided {
+                time: c.time,
+                position: c.position,
+            });
             break halted;
         }
         if rig.time() >= t_max {
             break robot
-                .halt(StopReason::TimeLimit)
+                .halt_observed(StopReason::TimeLimit, observer)
                 .map(|()| StopReason::TimeLimit)
                 .map_err(|e| e.to_string());
         }
@@ -978,7 +969,7 @@ fn run_sim(args: &Args, config_path: &Path, mut config: Config, sim: &str) -> Re
     } else {
         exit_code(&status)
     };
-    let code = report_recording(&mut out, args.record.as_deref(), rec.as_ref(), code);
+    let code = report_recording(&mut out, args.record.as_deref(), rec, code);
     let _ = out.flush();
     Ok(code)
 }
