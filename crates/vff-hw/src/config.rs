@@ -92,6 +92,12 @@
 //! The schedule's sensor timing is not configured separately: the ranging time follows from
 //! `srf08.max_range`, the turret's steps, step rate and settle time from `[turret]`, so the
 //! navigator's plan and the hardware agree.
+//!
+//! The navigator's sections (`[grid]` ... `[vfh]`) are the scenario format's, schema and
+//! conversion alike ([`vff_core::scenario::shared`]): a key means the same, defaults the
+//! same (a scenario's with the rotating sonar) and fails with the same message in both files.
+//! Only `controller.goal_tolerance` is the robot's own (a scenario's `target.tolerance`), and
+//! the keys of [`shared::only_in_scenarios`] are rejected with what the robot uses instead.
 
 use core::f64::consts::{PI, TAU};
 use core::fmt;
@@ -104,16 +110,15 @@ use serde::Deserialize;
 use toml::Spanned;
 use toml::de::{DeTable, DeValue};
 use vff_core::ParamError;
-use vff_core::control::{ControllerParams, ObstacleSlowdown};
-use vff_core::escape::{EscapeConfig, EscapeMode};
-use vff_core::grid::{ConeUpdate, ConicalUpdate, Decay, GridConfig, GridUpdate};
+use vff_core::grid::{ConeUpdate, GridUpdate};
 use vff_core::math::{Pose2, Vec2};
-use vff_core::navigator::{Method, NavigatorConfig, SensorLayoutConfig};
-use vff_core::readings::ReadingConfig;
-use vff_core::safety::SafetyConfig;
-use vff_core::schedule::{ScheduleConfig, SensorLayout, TargetedCenter};
-use vff_core::vff::{ForceSource, VffParams};
-use vff_core::vfh::VfhParams;
+use vff_core::navigator::{NavigatorConfig, SensorLayoutConfig};
+use vff_core::scenario::shared::{self, SectionError};
+use vff_core::scenario::{
+    ControllerSection, EscapeSection, GridSection, NavigatorSection, SafetySection, ScenarioError,
+    ScenarioErrorKind, ScheduleSection, SensorKindName, VffSection, VfhSection,
+};
+use vff_core::schedule::SensorLayout;
 
 use embedded_hal::delay::DelayNs;
 use embedded_hal::digital::OutputPin;
@@ -642,6 +647,9 @@ impl Config {
     /// Parse and validate a configuration; `file` names it in errors.
     pub fn from_toml_str(text: &str, file: &str) -> Result<Self, ConfigError> {
         let doc = Doc { text, file };
+        // The sections a scenario shares are checked by the scenario format's schema (its
+        // did-you-mean, its type messages), the robot's own ones by serde below.
+        shared::check_robot_sections(text, file).map_err(ConfigError::from)?;
         let raw: RawConfig = toml::from_str(text).map_err(|e| doc.serde_error(&e))?;
         let config = raw.into_config().map_err(|e| doc.key_error(e))?;
         config.validate().map_err(|e| doc.key_error(e))?;
@@ -1028,6 +1036,16 @@ impl KeyError {
     }
 }
 
+impl From<SectionError> for KeyError {
+    fn from(e: SectionError) -> Self {
+        Self {
+            key: e.key,
+            value: e.value.unwrap_or_default(),
+            message: e.message,
+        }
+    }
+}
+
 impl From<ParamError> for KeyError {
     fn from(e: ParamError) -> Self {
         KeyError::new(config_key(e.name), e.value, e.allowed)
@@ -1102,6 +1120,33 @@ impl fmt::Display for ConfigError {
 
 impl core::error::Error for ConfigError {}
 
+impl From<ScenarioError> for ConfigError {
+    /// A shared section's error, found by the scenario format's check.
+    fn from(e: ScenarioError) -> Self {
+        let to_u32 = |n: usize| u32::try_from(n).unwrap_or(u32::MAX);
+        // The scenario's unknown-key message names the key; ours shows it already.
+        let message = match e.kind {
+            ScenarioErrorKind::UnknownKey { .. } => match e.message.split_once("; ") {
+                Some((_, rest)) => format!("unknown key; {rest}"),
+                None => String::from("unknown key"),
+            },
+            _ => e.message,
+        };
+        Self {
+            file: e.file,
+            line: e.line.map(to_u32),
+            column: e.column.map(to_u32),
+            key: if e.kind == ScenarioErrorKind::Syntax {
+                String::new()
+            } else {
+                e.key
+            },
+            value: e.value,
+            message,
+        }
+    }
+}
+
 /// The text of a file, for locating keys.
 struct Doc<'a> {
     text: &'a str,
@@ -1154,11 +1199,25 @@ impl Doc<'_> {
         }
     }
 
-    fn key_error(&self, e: KeyError) -> ConfigError {
-        let located = DeTable::parse(self.text).ok().and_then(|t| {
-            find_key(t.get_ref(), &e.key)
-                .or_else(|| find_key(t.get_ref(), &format!("{}_deg", e.key)))
-        });
+    fn key_error(&self, mut e: KeyError) -> ConfigError {
+        let tree = DeTable::parse(self.text).ok();
+        let mut located = tree.as_ref().and_then(|t| find_key(t.get_ref(), &e.key));
+        let shared_section = e
+            .key
+            .split_once('.')
+            .is_some_and(|(section, _)| shared::SHARED_SECTIONS.contains(&section));
+        if located.is_none() {
+            // A value checked in radians that the file wrote in degrees. In a shared section
+            // the error names the key written, as a scenario's does.
+            let deg = format!("{}_deg", e.key);
+            if let Some(span) = tree.as_ref().and_then(|t| find_key(t.get_ref(), &deg)) {
+                located = Some(span);
+                if shared_section {
+                    e.key = deg;
+                    e.message.push_str(" (after conversion from degrees)");
+                }
+            }
+        }
         let (line, column, value) = match located {
             Some(span) => {
                 let (l, c) = self.line_col(span.start);
@@ -1172,7 +1231,9 @@ impl Doc<'_> {
             line,
             column,
             key: e.key,
-            value: value.filter(|v| !v.is_empty()).or(Some(e.value)),
+            value: value
+                .filter(|v| !v.is_empty())
+                .or(Some(e.value).filter(|v| !v.is_empty())),
             message: e.message,
         }
     }
@@ -1254,68 +1315,18 @@ struct RawConfig {
     turret: RawTurret,
     drive: RawDrive,
     gpio: RawGpio,
-    grid: RawGrid,
-    vff: RawVff,
-    controller: RawController,
-    schedule: RawSchedule,
-    safety: RawSafety,
-    escape: RawEscape,
-    navigator: RawNavigator,
-    vfh: RawVfh,
+    // The sections a scenario shares: vff-core's schema, checked by
+    // `check_robot_sections` before serde reads them.
+    grid: GridSection,
+    vff: VffSection,
+    controller: ControllerSection,
+    schedule: ScheduleSection,
+    safety: SafetySection,
+    escape: EscapeSection,
+    navigator: NavigatorSection,
+    vfh: VfhSection,
     #[serde(rename = "loop")]
     looping: RawLoop,
-}
-
-#[derive(Debug, Default, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-struct RawNavigator {
-    method: Option<String>,
-}
-
-#[derive(Debug, Default, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-struct RawVfh {
-    sector_width: Option<f64>,
-    sector_width_deg: Option<f64>,
-    window: Option<i64>,
-    safety_distance: Option<f64>,
-    threshold_low: Option<f64>,
-    threshold_high: Option<f64>,
-    wide_sectors: Option<i64>,
-    mu1: Option<f64>,
-    mu2: Option<f64>,
-    mu3: Option<f64>,
-    speed_density: Option<f64>,
-}
-
-#[derive(Debug, Default, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-struct RawSafety {
-    enabled: Option<bool>,
-    deceleration: Option<f64>,
-    margin: Option<f64>,
-    reaction_time: Option<f64>,
-    max_age: Option<f64>,
-    obstacle_speed: Option<f64>,
-    no_echo_range: Option<f64>,
-    echo_margin: Option<f64>,
-    free_range: Option<f64>,
-    occupied_cv: Option<i64>,
-}
-
-#[derive(Debug, Default, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-struct RawEscape {
-    mode: Option<String>,
-    window: Option<f64>,
-    progress: Option<f64>,
-    follow_distance: Option<f64>,
-    sense_range: Option<f64>,
-    line_tolerance: Option<f64>,
-    leave_gain: Option<f64>,
-    max_follow_time: Option<f64>,
-    follow_speed: Option<f64>,
-    occupied_cv: Option<i64>,
 }
 
 #[derive(Debug, Default, Deserialize)]
@@ -1405,71 +1416,6 @@ struct RawGpio {
     chip: Option<String>,
 }
 
-/// `true`/`false` or a half-angle in radians.
-#[derive(Debug, Clone, Copy, Deserialize)]
-#[serde(untagged)]
-enum ConicalSetting {
-    Enabled(bool),
-    HalfAngle(f64),
-}
-
-#[derive(Debug, Default, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-struct RawGrid {
-    cell_size: Option<f64>,
-    width: Option<i64>,
-    height: Option<i64>,
-    origin: Option<[f64; 2]>,
-    cv_max: Option<i64>,
-    increment: Option<i64>,
-    decrement: Option<i64>,
-    conical: Option<ConicalSetting>,
-    conical_deg: Option<f64>,
-    update: Option<String>,
-    decay_amount: Option<i64>,
-    decay_interval: Option<f64>,
-}
-
-#[derive(Debug, Default, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-struct RawVff {
-    fcr: Option<f64>,
-    fct: Option<f64>,
-    window: Option<i64>,
-    min_distance: Option<f64>,
-    force_source: Option<String>,
-    goal_repulsion_distance: Option<f64>,
-}
-
-#[derive(Debug, Default, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-struct RawController {
-    k1: Option<f64>,
-    k2: Option<f64>,
-    v_max: Option<f64>,
-    omega_max: Option<f64>,
-    goal_tolerance: Option<f64>,
-    steer_filter_tau: Option<f64>,
-    turn_slowdown: Option<bool>,
-    slowdown_repulsion: Option<f64>,
-    min_speed_fraction: Option<f64>,
-}
-
-#[derive(Debug, Default, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-struct RawSchedule {
-    full_every: Option<i64>,
-    full_step: Option<f64>,
-    full_step_deg: Option<f64>,
-    targeted_count: Option<i64>,
-    targeted_span: Option<f64>,
-    targeted_span_deg: Option<f64>,
-    directions: Option<i64>,
-    extrapolated_weight: Option<f64>,
-    max_age: Option<f64>,
-    targeted_center: Option<String>,
-}
-
 #[derive(Debug, Default, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 struct RawLoop {
@@ -1524,18 +1470,9 @@ fn choice<T: Copy>(key: &str, v: &str, choices: &[(&str, T)]) -> Result<T, KeyEr
         })
 }
 
-/// An angle given in radians (`key`) or degrees (`key_deg`).
+/// An angle given in radians (`key`) or degrees (`key_deg`): the scenario format's rule.
 fn angle(key: &str, rad: Option<f64>, deg: Option<f64>, default: f64) -> Result<f64, KeyError> {
-    match (rad, deg) {
-        (Some(_), Some(d)) => Err(KeyError {
-            key: format!("{key}_deg"),
-            value: format_number(d),
-            message: format!("give either `{key}` (radians) or `{key}_deg` (degrees), not both"),
-        }),
-        (Some(r), None) => Ok(r),
-        (None, Some(d)) => Ok(d.to_radians()),
-        (None, None) => Ok(default),
-    }
+    shared::angle(key, rad, deg, default).map_err(KeyError::from)
 }
 
 const SEQUENCES: &[(&str, Sequence)] = &[
@@ -1858,278 +1795,40 @@ impl RawConfig {
         })
     }
 
+    /// The shared sections, read the way a scenario reads them for a rotating SRF-08 (the
+    /// robot's sensor): only the defaults that follow from the hardware differ.
     fn navigator(&self, d: &NavigatorConfig) -> Result<NavigatorConfig, KeyError> {
-        let g = &self.grid;
-        let dg = d.grid;
-        let u8_key = |key: &str, v: Option<i64>, lo: i64, default: u8| match v {
-            Some(v) => int_in(key, v, lo, 255).map(|v| v as u8),
-            None => Ok(default),
-        };
-        let usize_key = |key: &str, v: Option<i64>, lo: i64, hi: i64, default: usize| match v {
-            Some(v) => int_in(key, v, lo, hi).map(|v| v as usize),
-            None => Ok(default),
-        };
-        let conical = match (g.conical, g.conical_deg) {
-            (Some(_), Some(deg)) => {
-                return Err(KeyError {
-                    key: "grid.conical_deg".to_owned(),
-                    value: format_number(deg),
-                    message: String::from(
-                        "give either `grid.conical` (true/false or radians) or \
-                         `grid.conical_deg`, not both",
-                    ),
-                });
-            }
-            (Some(ConicalSetting::Enabled(true)), None) => Some(ConicalUpdate::default()),
-            (Some(ConicalSetting::Enabled(false)), None) => None,
-            (Some(ConicalSetting::HalfAngle(a)), None) => Some(ConicalUpdate { half_angle: a }),
-            (None, Some(deg)) => Some(ConicalUpdate {
-                half_angle: deg.to_radians(),
-            }),
-            (None, None) => dg.conical,
-        };
-        let update = match g.update.as_deref() {
-            Some(u) => {
-                let update = choice(
-                    "grid.update",
-                    u,
-                    &[
-                        ("axis", GridUpdate::Axis),
-                        // The half-angle is the sensor's, set in `Config::navigator_config`.
-                        ("cone", GridUpdate::Cone(ConeUpdate::default())),
-                    ],
-                )?;
-                if update != GridUpdate::Axis && (g.conical.is_some() || g.conical_deg.is_some()) {
-                    let arc = if g.conical_deg.is_some() {
-                        "grid.conical_deg"
-                    } else {
-                        "grid.conical"
-                    };
-                    return Err(KeyError {
-                        key: "grid.update".to_owned(),
-                        value: format!("\"{u}\""),
-                        message: format!(
-                            "give either grid.update = \"cone\" or `{arc}` (the old unweighted \
-                             arc), not both"
-                        ),
-                    });
-                }
-                update
-            }
-            // The rotating SRF-08's default, as in the simulator: the cone update, unless the
-            // old arc is asked for.
-            None if g.conical.is_some() || g.conical_deg.is_some() => GridUpdate::Axis,
-            None => GridUpdate::Cone(ConeUpdate::default()),
-        };
-        let decay = match (g.decay_amount, g.decay_interval) {
-            (None, None) => dg.decay,
-            (Some(a), Some(i)) => Some(Decay {
-                amount: int_in("grid.decay_amount", a, 1, 255)? as u8,
-                interval: i,
-            }),
-            (Some(a), None) => {
-                return Err(KeyError {
-                    key: "grid.decay_interval".to_owned(),
-                    value: String::from("(missing)"),
-                    message: format!(
-                        "decay needs both grid.decay_amount (given: {a}) and grid.decay_interval"
-                    ),
-                });
-            }
-            (None, Some(i)) => {
-                return Err(KeyError {
-                    key: "grid.decay_amount".to_owned(),
-                    value: String::from("(missing)"),
-                    message: format!(
-                        "decay needs both grid.decay_amount and grid.decay_interval (given: {i})"
-                    ),
-                });
-            }
-        };
-        let grid = GridConfig {
-            cell_size: g.cell_size.unwrap_or(dg.cell_size),
-            width: usize_key("grid.width", g.width, 1, i64::from(u32::MAX), dg.width)?,
-            height: usize_key("grid.height", g.height, 1, i64::from(u32::MAX), dg.height)?,
-            origin: g.origin.map_or(dg.origin, |[x, y]| Vec2::new(x, y)),
-            cv_max: u8_key("grid.cv_max", g.cv_max, 1, dg.cv_max)?,
-            increment: u8_key("grid.increment", g.increment, 1, dg.increment)?,
-            decrement: u8_key("grid.decrement", g.decrement, 0, dg.decrement)?,
-            conical,
-            update,
-            decay,
-        };
-
-        let v = &self.vff;
-        let dv = d.vff;
-        let vff = VffParams {
-            fcr: v.fcr.unwrap_or(dv.fcr),
-            fct: v.fct.unwrap_or(dv.fct),
-            window: usize_key("vff.window", v.window, 3, 255, dv.window)?,
-            min_distance: v.min_distance.unwrap_or(dv.min_distance),
-            force_source: match v.force_source.as_deref() {
-                Some(s) => choice(
-                    "vff.force_source",
-                    s,
-                    &[
-                        ("grid", ForceSource::Grid),
-                        ("readings", ForceSource::Readings),
-                        ("both", ForceSource::Both),
-                    ],
-                )?,
-                None => dv.force_source,
-            },
-            goal_repulsion_distance: v.goal_repulsion_distance.or(dv.goal_repulsion_distance),
-        };
-
-        let c = &self.controller;
-        let dc = d.controller;
-        let controller = ControllerParams {
-            k1: c.k1.unwrap_or(dc.k1),
-            k2: c.k2.unwrap_or(dc.k2),
-            v_max: c.v_max.unwrap_or(dc.v_max),
-            omega_max: c.omega_max.unwrap_or(dc.omega_max),
-            goal_tolerance: c.goal_tolerance.unwrap_or(dc.goal_tolerance),
-            obstacle_slowdown: c
-                .slowdown_repulsion
-                .map(|r| ObstacleSlowdown { repulsion_full: r })
-                .or(dc.obstacle_slowdown),
-            turn_slowdown: c.turn_slowdown.unwrap_or(dc.turn_slowdown),
-            min_speed_fraction: c.min_speed_fraction.unwrap_or(dc.min_speed_fraction),
-            steer_filter_tau: c.steer_filter_tau.or(dc.steer_filter_tau),
-        };
-
-        let s = &self.schedule;
-        let ds = d.schedule;
-        let schedule = ScheduleConfig {
-            full_every: match s.full_every {
-                Some(n) => int_in("schedule.full_every", n, 1, i64::from(u32::MAX))? as u32,
-                None => ds.full_every,
-            },
-            full_step: angle(
-                "schedule.full_step",
-                s.full_step,
-                s.full_step_deg,
-                ds.full_step,
-            )?,
-            targeted_count: usize_key(
-                "schedule.targeted_count",
-                s.targeted_count,
-                1,
-                360,
-                ds.targeted_count,
-            )?,
-            targeted_span: angle(
-                "schedule.targeted_span",
-                s.targeted_span,
-                s.targeted_span_deg,
-                ds.targeted_span,
-            )?,
-            targeted_center: match s.targeted_center.as_deref() {
-                Some(c) => choice(
-                    "schedule.targeted_center",
-                    c,
-                    &[
-                        ("target", TargetedCenter::Target),
-                        ("travel", TargetedCenter::Travel),
-                    ],
-                )?,
-                // The paper's schedule when the governor is switched off.
-                None if self.safety.enabled == Some(false) => TargetedCenter::Target,
-                None => ds.targeted_center,
-            },
-            ..ds
-        };
-        let dr = d.readings;
-        let readings = ReadingConfig {
-            directions: usize_key("schedule.directions", s.directions, 1, 4096, dr.directions)?,
-            extrapolated_weight: s.extrapolated_weight.unwrap_or(dr.extrapolated_weight),
-            max_age: s.max_age.or(dr.max_age),
-        };
-        let a = &self.safety;
-        let da = d.safety;
         // Replaced by `robot.radius` in `Config::navigator_config`.
-        let radius = da.robot_radius;
-        let safety = SafetyConfig {
-            enabled: a.enabled.unwrap_or(da.enabled),
-            deceleration: a.deceleration.unwrap_or(da.deceleration),
-            margin: a.margin.unwrap_or(da.margin),
-            reaction_time: a.reaction_time.unwrap_or(da.reaction_time),
-            max_age: a.max_age.unwrap_or(da.max_age),
-            obstacle_speed: a.obstacle_speed.unwrap_or(da.obstacle_speed),
-            no_echo_range: a.no_echo_range.unwrap_or(da.no_echo_range),
-            echo_margin: a.echo_margin.unwrap_or(da.echo_margin),
-            // A real SRF-08 hears flat surfaces only near normal incidence: beyond the
-            // diffuse echo's reach (1.5 m at 6 m range) a reading proves nothing free.
-            free_range: a
-                .free_range
-                .unwrap_or(vff_core::sonar::SonarModel::default().diffuse_range()),
-            occupied_cv: u8_key("safety.occupied_cv", a.occupied_cv, 1, da.occupied_cv)?,
-            robot_radius: radius,
+        let radius = d.safety.robot_radius;
+        let geometry = shared::GridGeometry {
+            origin: d.grid.origin,
+            width: d.grid.width,
+            height: d.grid.height,
         };
-        let e = &self.escape;
-        let de = d.escape;
-        let escape = EscapeConfig {
-            mode: match e.mode.as_deref() {
-                Some(m) => choice(
-                    "escape.mode",
-                    m,
-                    &[
-                        ("off", EscapeMode::Off),
-                        ("wall-follow", EscapeMode::WallFollow),
-                    ],
-                )?,
-                None => de.mode,
-            },
-            window: e.window.unwrap_or(de.window),
-            progress: e.progress.unwrap_or(de.progress),
-            follow_distance: e.follow_distance.unwrap_or(de.follow_distance),
-            sense_range: e.sense_range.unwrap_or(de.sense_range),
-            line_tolerance: e.line_tolerance.unwrap_or(de.line_tolerance),
-            leave_gain: e.leave_gain.unwrap_or(de.leave_gain),
-            max_follow_time: e.max_follow_time.unwrap_or(de.max_follow_time),
-            follow_speed: e.follow_speed.unwrap_or(de.follow_speed),
-            occupied_cv: u8_key("escape.occupied_cv", e.occupied_cv, 1, de.occupied_cv)?,
-            robot_radius: radius,
-        };
-        let h = &self.vfh;
-        let dh = d.vfh;
-        let vfh = VfhParams {
-            sector_width: angle(
-                "vfh.sector_width",
-                h.sector_width,
-                h.sector_width_deg,
-                dh.sector_width,
-            )?,
-            window: usize_key("vfh.window", h.window, 3, 255, dh.window)?,
-            safety_distance: h.safety_distance.unwrap_or(dh.safety_distance),
-            threshold_low: h.threshold_low.unwrap_or(dh.threshold_low),
-            threshold_high: h.threshold_high.unwrap_or(dh.threshold_high),
-            wide_sectors: usize_key("vfh.wide_sectors", h.wide_sectors, 1, 360, dh.wide_sectors)?,
-            mu1: h.mu1.unwrap_or(dh.mu1),
-            mu2: h.mu2.unwrap_or(dh.mu2),
-            mu3: h.mu3.unwrap_or(dh.mu3),
-            speed_density: h.speed_density.unwrap_or(dh.speed_density),
-            robot_radius: dh.robot_radius,
-        };
-        let method = match self.navigator.method.as_deref() {
-            Some(m) => choice(
-                "navigator.method",
-                m,
-                &[("vff", Method::Vff), ("vfh+", Method::VfhPlus)],
-            )?,
-            None => d.method,
-        };
+        // The cone's half-angle is the sensor's, set again in `Config::navigator_config`.
+        let half_angle = ConeUpdate::default().half_angle;
+        let grid = shared::grid(&self.grid, SensorKindName::Rotating, half_angle, geometry)?;
+        let governed = shared::governed(&self.safety, false);
+        let (mut schedule, readings) =
+            shared::schedule(&self.schedule, d.readings.directions, governed)?;
+        // The sensor timing follows from `[srf08]` and `[turret]` (`navigator_config`).
+        schedule.ranging_time = d.schedule.ranging_time;
+        schedule.turret_steps_per_turn = d.schedule.turret_steps_per_turn;
+        schedule.turret_step_rate = d.schedule.turret_step_rate;
+        schedule.settle_time = d.schedule.settle_time;
         Ok(NavigatorConfig {
             grid,
             readings,
             schedule,
             layout: d.layout,
-            vff,
-            controller,
-            safety,
-            escape,
-            method,
-            vfh,
+            vff: shared::vff(&self.vff)?,
+            controller: shared::controller(&self.controller, self.controller.goal_tolerance),
+            // A real SRF-08 hears flat surfaces only near normal incidence: beyond the
+            // diffuse echo's reach (1.5 m at 6 m range) a reading proves nothing free.
+            safety: shared::safety(&self.safety, radius, false, d.safety.free_range)?,
+            escape: shared::escape(&self.escape, radius)?,
+            method: shared::method(&self.navigator),
+            vfh: shared::vfh(&self.vfh, d.vfh.robot_radius)?,
         })
     }
 
@@ -2174,6 +1873,87 @@ mod tests {
     fn empty_file_is_the_default_robot() {
         let c = Config::from_toml_str("", "robot.toml").unwrap();
         assert_eq!(c, Config::default());
+    }
+
+    #[test]
+    #[allow(
+        clippy::result_large_err,
+        reason = "ScenarioError is built once per test, on the error path"
+    )]
+    fn the_shared_sections_read_and_fail_as_a_scenarios_do() {
+        use vff_core::scenario::Scenario;
+        // The scenario schema's did-you-mean and type checks.
+        let e = err("[srf08]\nmax_range = 4.0\n[controller]\nk3 = 1\n");
+        assert_eq!(
+            e.to_string(),
+            "robot.toml:4:1: `controller.k3`: unknown key; did you mean `k2`?"
+        );
+        let e = err("[vff]\nforce_source = \"grids\"\n");
+        assert_eq!((e.key.as_str(), e.line), ("vff.force_source", Some(2)));
+        assert!(e.message.contains("did you mean \"grid\""), "{e}");
+        // The same key and message as in a scenario, for the same mistake.
+        for text in [
+            "[grid]\ndecay_amount = 2\n",
+            "[grid]\nupdate = \"cone\"\nconical = true\n",
+            "[grid]\nconical = 0.3\nconical_deg = 20\n",
+            "[schedule]\nfull_step = 1\nfull_step_deg = 30\n",
+            "[safety]\noccupied_cv = 0\n",
+            "[vff]\nwindow = 0\n",
+            "[vfh]\nsector_width_deg = 7\n",
+        ] {
+            let robot = err(text);
+            let scenario =
+                Scenario::from_toml_str(&format!("[target]\nposition = [1, 0]\n{text}"), "s.toml")
+                    .and_then(|s| s.to_setup())
+                    .unwrap_err();
+            assert_eq!(
+                (robot.key.as_str(), robot.message.as_str()),
+                (scenario.key.as_str(), scenario.message.as_str()),
+                "{text}"
+            );
+        }
+        // Keys only one of the two files takes say what the other uses.
+        let e = err("[grid]\nmargin = 1.0\n");
+        assert_eq!((e.key.as_str(), e.line), ("grid.margin", Some(2)));
+        assert!(e.message.contains("grid.origin"), "{e}");
+        let e = err("[schedule]\nranging_time = 0.05\n");
+        assert!(e.message.contains("srf08.max_range"), "{e}");
+        let c = Config::from_toml_str("[controller]\ngoal_tolerance = 0.25\n", "r.toml").unwrap();
+        assert_eq!(c.navigator.controller.goal_tolerance, 0.25);
+        let e = Scenario::from_toml_str(
+            "[target]\nposition = [1, 0]\n[controller]\ngoal_tolerance = 0.25\n",
+            "s.toml",
+        )
+        .and_then(|s| s.to_setup())
+        .unwrap_err();
+        assert_eq!(
+            (e.key.as_str(), e.line),
+            ("controller.goal_tolerance", Some(4))
+        );
+        assert!(e.message.contains("target.tolerance"), "{e}");
+    }
+
+    #[test]
+    fn an_empty_robot_file_navigates_as_a_scenario_with_the_rotating_sonar() {
+        use vff_core::scenario::Scenario;
+        let robot = Config::default().navigator_config();
+        let setup = Scenario::from_toml_str("[target]\nposition = [1, 0]\n", "s.toml")
+            .unwrap()
+            .to_setup()
+            .unwrap();
+        let mut sim = setup.navigator;
+        sim.set_robot_radius(Config::default().robot.radius);
+        assert_eq!(robot.grid.update, sim.grid.update);
+        assert_eq!(robot.grid.conical, sim.grid.conical);
+        assert_eq!(robot.vff, sim.vff);
+        assert_eq!(robot.controller, sim.controller);
+        assert_eq!(robot.readings, sim.readings);
+        assert_eq!(robot.safety, sim.safety);
+        assert_eq!(robot.escape, sim.escape);
+        assert_eq!(robot.vfh, sim.vfh);
+        assert_eq!(robot.method, sim.method);
+        assert_eq!(robot.schedule.targeted_center, sim.schedule.targeted_center);
+        assert_eq!(robot.layout.beam_half_angle, sim.layout.beam_half_angle);
     }
 
     #[test]

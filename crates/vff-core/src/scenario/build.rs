@@ -4,66 +4,32 @@ use alloc::borrow::ToOwned;
 use alloc::format;
 use alloc::string::ToString;
 
+use super::shared::{self, SectionError};
 use super::{
-    ConicalSetting, DEFAULT_GRID_MARGIN, DEFAULT_SENSOR_COUNT, EchoModelName, EscapeModeName,
-    ForceSourceName, GridUpdateName, MethodName, Scenario, ScenarioError, ScenarioErrorKind,
-    SensorKindName, SimModeName, TargetedCenterName, default_grid_update,
+    DEFAULT_GRID_MARGIN, DEFAULT_SENSOR_COUNT, EchoModelName, Scenario, ScenarioError,
+    ScenarioErrorKind, SensorKindName, SimModeName,
 };
-use crate::control::{ControllerParams, ObstacleSlowdown};
 use crate::error::positive;
-use crate::escape::{EscapeConfig, EscapeMode};
-use crate::grid::{ConeUpdate, ConicalUpdate, Decay, GridConfig, GridUpdate};
+use crate::escape::EscapeConfig;
+use crate::grid::GridConfig;
 use crate::math::{Pose2, Vec2};
-use crate::navigator::{Method, NavigatorConfig, SensorLayoutConfig};
+use crate::navigator::{NavigatorConfig, SensorLayoutConfig};
 use crate::readings::ReadingConfig;
 use crate::rosmap::OccupancyMap;
 use crate::safety::SafetyConfig;
-use crate::schedule::{ScheduleConfig, TargetedCenter};
 use crate::sim::{RobotConfig, SensorKind, Setup, SimConfig, SimError, SimMode};
 use crate::sonar::{EchoModel, SonarModel};
-use crate::vff::{ForceSource, VffParams};
-use crate::vfh::VfhParams;
 use crate::world::World;
 
 impl Scenario {
-    fn int(
-        &self,
-        key: &str,
-        v: Option<i64>,
-        default: i64,
-        lo: i64,
-        hi: i64,
-        allowed: &str,
-    ) -> Result<i64, ScenarioError> {
-        let x = v.unwrap_or(default);
-        if x < lo || x > hi {
-            return Err(self.error_at(
-                key,
-                Some(x.to_string()),
-                ScenarioErrorKind::Invalid,
-                format!("expected {allowed}"),
-            ));
-        }
-        Ok(x)
+    /// A shared section's error, located in this file.
+    pub(super) fn section_error(&self, e: SectionError) -> ScenarioError {
+        self.error_at(&e.key, e.value, e.kind, e.message)
     }
 
     /// A count: every one of them (sizes, rays, windows, directions) needs at least 1.
     fn usize_of(&self, key: &str, v: Option<i64>, default: usize) -> Result<usize, ScenarioError> {
-        let d = i64::try_from(default).unwrap_or(i64::MAX);
-        let x = self.int(
-            key,
-            v,
-            d,
-            1,
-            i64::from(u32::MAX),
-            "an integer in 1..=4294967295",
-        )?;
-        Ok(usize::try_from(x).unwrap_or(usize::MAX))
-    }
-
-    fn u8_of(&self, key: &str, v: Option<i64>, default: u8) -> Result<u8, ScenarioError> {
-        let x = self.int(key, v, i64::from(default), 0, 255, "an integer in 0..=255")?;
-        Ok(u8::try_from(x).unwrap_or(u8::MAX))
+        shared::count(key, v, default).map_err(|e| self.section_error(e))
     }
 
     /// An angle given in radians as `key` or in degrees as `key_deg`.
@@ -74,17 +40,7 @@ impl Scenario {
         deg: Option<f64>,
         default: f64,
     ) -> Result<f64, ScenarioError> {
-        match (rad, deg) {
-            (Some(_), Some(_)) => Err(self.error_at(
-                &format!("{key}_deg"),
-                None,
-                ScenarioErrorKind::Conflict,
-                format!("give either `{key}` (radians) or `{key}_deg` (degrees), not both"),
-            )),
-            (Some(r), None) => Ok(r),
-            (None, Some(d)) => Ok(d.to_radians()),
-            (None, None) => Ok(default),
-        }
+        shared::angle(key, rad, deg, default).map_err(|e| self.section_error(e))
     }
 
     /// Build the simulation [`Setup`] (no ROS map: `world.map` must be unset).
@@ -126,41 +82,22 @@ impl Scenario {
                 ));
             }
         };
-        // Controller.
-        let cd = ControllerParams::default();
-        let c = &self.controller;
-        let controller = ControllerParams {
-            k1: c.k1.unwrap_or(cd.k1),
-            k2: c.k2.unwrap_or(cd.k2),
-            v_max: c.v_max.unwrap_or(cd.v_max),
-            omega_max: c.omega_max.unwrap_or(cd.omega_max),
-            goal_tolerance: self.target.tolerance.unwrap_or(cd.goal_tolerance),
-            obstacle_slowdown: c
-                .slowdown_repulsion
-                .map(|r| ObstacleSlowdown { repulsion_full: r })
-                .or(cd.obstacle_slowdown),
-            turn_slowdown: c.turn_slowdown.unwrap_or(cd.turn_slowdown),
-            min_speed_fraction: c.min_speed_fraction.unwrap_or(cd.min_speed_fraction),
-            steer_filter_tau: c.steer_filter_tau.or(cd.steer_filter_tau),
-        };
-        // VFF.
-        let vd = VffParams::default();
-        let vff = VffParams {
-            fcr: self.vff.fcr.unwrap_or(vd.fcr),
-            fct: self.vff.fct.unwrap_or(vd.fct),
-            window: self.usize_of("vff.window", self.vff.window, vd.window)?,
-            force_source: match self.vff.force_source {
-                None => vd.force_source,
-                Some(ForceSourceName::Grid) => ForceSource::Grid,
-                Some(ForceSourceName::Readings) => ForceSource::Readings,
-                Some(ForceSourceName::Both) => ForceSource::Both,
-            },
-            min_distance: self.vff.min_distance.unwrap_or(vd.min_distance),
-            goal_repulsion_distance: self
-                .vff
-                .goal_repulsion_distance
-                .or(vd.goal_repulsion_distance),
-        };
+        for (key, why) in shared::only_in_robot_configs() {
+            let written = match *key {
+                "controller.goal_tolerance" => self.controller.goal_tolerance.is_some(),
+                _ => false,
+            };
+            if written {
+                return Err(self.error_at(
+                    key,
+                    None,
+                    ScenarioErrorKind::Conflict,
+                    format!("not a scenario key: {why}"),
+                ));
+            }
+        }
+        let controller = shared::controller(&self.controller, self.target.tolerance);
+        let vff = shared::vff(&self.vff).map_err(|e| self.section_error(e))?;
         // Sensor.
         let s = &self.sensor;
         let count = self.usize_of("sensor.count", s.count, DEFAULT_SENSOR_COUNT)?;
@@ -232,63 +169,17 @@ impl Scenario {
                 format!("at most sensor.count ({count})"),
             ));
         }
-        // Schedule and reading table.
-        let q = &self.schedule;
-        let qd = ScheduleConfig::default();
-        let schedule = ScheduleConfig {
-            full_every: u32::try_from(self.int(
-                "schedule.full_every",
-                q.full_every,
-                i64::from(qd.full_every),
-                0,
-                i64::from(u32::MAX),
-                "an integer >= 1",
-            )?)
-            .unwrap_or(u32::MAX),
-            full_step: self.angle(
-                "schedule.full_step",
-                q.full_step,
-                q.full_step_deg,
-                qd.full_step,
-            )?,
-            targeted_count: self.usize_of(
-                "schedule.targeted_count",
-                q.targeted_count,
-                qd.targeted_count,
-            )?,
-            targeted_span: self.angle(
-                "schedule.targeted_span",
-                q.targeted_span,
-                q.targeted_span_deg,
-                qd.targeted_span,
-            )?,
-            ranging_time: q.ranging_time.unwrap_or(qd.ranging_time),
-            turret_steps_per_turn: q.turret_steps_per_turn.unwrap_or(qd.turret_steps_per_turn),
-            turret_step_rate: q.turret_step_rate.unwrap_or(qd.turret_step_rate),
-            settle_time: q.settle_time.unwrap_or(qd.settle_time),
-            targeted_center: match q.targeted_center {
-                // With the safety governor on (the default) the readings go where the robot
-                // drives; without it, the paper's schedule.
-                None if self.safety.enabled.unwrap_or(true) && !self.is_continuous() => {
-                    TargetedCenter::Travel
-                }
-                None => qd.targeted_center,
-                Some(TargetedCenterName::Target) => TargetedCenter::Target,
-                Some(TargetedCenterName::Travel) => TargetedCenter::Travel,
-            },
-        };
-        let rd = ReadingConfig::default();
-        // A ring or the ideal sensor reads `count` fixed bearings: one table slot each, unless
-        // the file says otherwise.
+        // Schedule and reading table. A ring or the ideal sensor reads `count` fixed
+        // bearings: one table slot each, unless the file says otherwise. With the safety
+        // governor on (the default) the readings go where the robot drives; without it, the
+        // paper's schedule.
         let default_directions = match sensor {
             SensorKind::Ring { count } | SensorKind::Ideal { count } => count,
-            SensorKind::Rotating => rd.directions,
+            SensorKind::Rotating => ReadingConfig::default().directions,
         };
-        let readings = ReadingConfig {
-            directions: self.usize_of("schedule.directions", q.directions, default_directions)?,
-            extrapolated_weight: q.extrapolated_weight.unwrap_or(rd.extrapolated_weight),
-            max_age: q.max_age.or(rd.max_age),
-        };
+        let governed = shared::governed(&self.safety, self.is_continuous());
+        let (schedule, readings) = shared::schedule(&self.schedule, default_directions, governed)
+            .map_err(|e| self.section_error(e))?;
         // Simulation.
         let m = &self.sim;
         let md = SimConfig::default();
@@ -302,15 +193,17 @@ impl Scenario {
             t_max: m.t_max.unwrap_or(md.t_max),
             rtol: m.rtol.unwrap_or(md.rtol),
             atol: m.atol.unwrap_or(md.atol),
-            seed: u64::try_from(self.int(
-                "sim.seed",
-                m.seed,
-                i64::try_from(md.seed).unwrap_or(0),
-                0,
-                i64::MAX,
-                "an integer >= 0",
-            )?)
-            .unwrap_or(0),
+            seed: match m.seed {
+                None => md.seed,
+                Some(seed) => u64::try_from(seed).map_err(|_| {
+                    self.error_at(
+                        "sim.seed",
+                        Some(seed.to_string()),
+                        ScenarioErrorKind::Invalid,
+                        "expected an integer >= 0".to_owned(),
+                    )
+                })?,
+            },
             stuck_time: m.stuck_time.unwrap_or(md.stuck_time),
             stuck_distance: m.stuck_distance.unwrap_or(md.stuck_distance),
             after_arrival: m.after_arrival.unwrap_or(md.after_arrival),
@@ -332,31 +225,9 @@ impl Scenario {
             _ => SafetyConfig::default().free_range,
         };
         let (safety, escape) = self.build_safety_escape(radius, continuous, free_range)?;
-        let h = &self.vfh;
-        let hd = VfhParams::default();
-        let vfh = VfhParams {
-            sector_width: self.angle(
-                "vfh.sector_width",
-                h.sector_width,
-                h.sector_width_deg,
-                hd.sector_width,
-            )?,
-            window: self.usize_of("vfh.window", h.window, hd.window)?,
-            safety_distance: h.safety_distance.unwrap_or(hd.safety_distance),
-            threshold_low: h.threshold_low.unwrap_or(hd.threshold_low),
-            threshold_high: h.threshold_high.unwrap_or(hd.threshold_high),
-            wide_sectors: self.usize_of("vfh.wide_sectors", h.wide_sectors, hd.wide_sectors)?,
-            mu1: h.mu1.unwrap_or(hd.mu1),
-            mu2: h.mu2.unwrap_or(hd.mu2),
-            mu3: h.mu3.unwrap_or(hd.mu3),
-            speed_density: h.speed_density.unwrap_or(hd.speed_density),
-            robot_radius: radius,
-        };
+        let vfh = shared::vfh(&self.vfh, radius).map_err(|e| self.section_error(e))?;
         vfh.validate().map_err(|e| self.param_error(&e))?;
-        let method = match self.navigator.method {
-            None | Some(MethodName::Vff) => Method::Vff,
-            Some(MethodName::VfhPlus) => Method::VfhPlus,
-        };
+        let method = shared::method(&self.navigator);
         let navigator = NavigatorConfig {
             grid,
             readings,
@@ -439,44 +310,9 @@ impl Scenario {
         continuous: bool,
         free_range: f64,
     ) -> Result<(SafetyConfig, EscapeConfig), ScenarioError> {
-        let a = &self.safety;
-        let ad = SafetyConfig::default();
-        let cv = |key: &str, v: Option<i64>, d: u8| -> Result<u8, ScenarioError> {
-            let x = self.int(key, v, i64::from(d), 1, 255, "an integer in 1..=255")?;
-            Ok(u8::try_from(x).unwrap_or(d))
-        };
-        let safety = SafetyConfig {
-            enabled: a.enabled.unwrap_or(ad.enabled && !continuous),
-            deceleration: a.deceleration.unwrap_or(ad.deceleration),
-            margin: a.margin.unwrap_or(ad.margin),
-            reaction_time: a.reaction_time.unwrap_or(ad.reaction_time),
-            max_age: a.max_age.unwrap_or(ad.max_age),
-            obstacle_speed: a.obstacle_speed.unwrap_or(ad.obstacle_speed),
-            no_echo_range: a.no_echo_range.unwrap_or(ad.no_echo_range),
-            echo_margin: a.echo_margin.unwrap_or(ad.echo_margin),
-            free_range: a.free_range.unwrap_or(free_range),
-            occupied_cv: cv("safety.occupied_cv", a.occupied_cv, ad.occupied_cv)?,
-            robot_radius: radius,
-        };
-        let e = &self.escape;
-        let ed = EscapeConfig::default();
-        let escape = EscapeConfig {
-            mode: match e.mode {
-                None => ed.mode,
-                Some(EscapeModeName::Off) => EscapeMode::Off,
-                Some(EscapeModeName::WallFollow) => EscapeMode::WallFollow,
-            },
-            window: e.window.unwrap_or(ed.window),
-            progress: e.progress.unwrap_or(ed.progress),
-            follow_distance: e.follow_distance.unwrap_or(ed.follow_distance),
-            sense_range: e.sense_range.unwrap_or(ed.sense_range),
-            line_tolerance: e.line_tolerance.unwrap_or(ed.line_tolerance),
-            leave_gain: e.leave_gain.unwrap_or(ed.leave_gain),
-            max_follow_time: e.max_follow_time.unwrap_or(ed.max_follow_time),
-            follow_speed: e.follow_speed.unwrap_or(ed.follow_speed),
-            occupied_cv: cv("escape.occupied_cv", e.occupied_cv, ed.occupied_cv)?,
-            robot_radius: radius,
-        };
+        let safety = shared::safety(&self.safety, radius, continuous, free_range)
+            .map_err(|e| self.section_error(e))?;
+        let escape = shared::escape(&self.escape, radius).map_err(|e| self.section_error(e))?;
         safety.validate().map_err(|err| self.param_error(&err))?;
         escape.validate().map_err(|err| self.param_error(&err))?;
         Ok((safety, escape))
@@ -522,91 +358,14 @@ impl Scenario {
         };
         let auto_w = cells(hi.x - origin.x);
         let auto_h = cells(hi.y - origin.y);
-        let conical = match (g.conical, g.conical_deg) {
-            (Some(_), Some(_)) => {
-                return Err(self.error_at(
-                    "grid.conical_deg",
-                    None,
-                    ScenarioErrorKind::Conflict,
-                    "give either `conical` (true/false or radians) or `conical_deg`, not both"
-                        .to_owned(),
-                ));
-            }
-            (None, None) | (Some(ConicalSetting::Enabled(false)), None) => None,
-            (Some(ConicalSetting::Enabled(true)), None) => Some(ConicalUpdate::default()),
-            (Some(ConicalSetting::HalfAngle(h)), None) => Some(ConicalUpdate { half_angle: h }),
-            (None, Some(d)) => Some(ConicalUpdate {
-                half_angle: d.to_radians(),
-            }),
+        let geometry = shared::GridGeometry {
+            origin,
+            width: usize::try_from(auto_w).unwrap_or(1),
+            height: usize::try_from(auto_h).unwrap_or(1),
         };
         let kind = self.sensor.kind.unwrap_or(SensorKindName::Rotating);
-        let update = match g.update.unwrap_or_else(|| default_grid_update(kind)) {
-            GridUpdateName::Axis => GridUpdate::Axis,
-            GridUpdateName::Cone => {
-                if g.update.is_some() && (g.conical.is_some() || g.conical_deg.is_some()) {
-                    let arc = if g.conical_deg.is_some() {
-                        "grid.conical_deg"
-                    } else {
-                        "grid.conical"
-                    };
-                    return Err(self.error_at(
-                        "grid.update",
-                        None,
-                        ScenarioErrorKind::Conflict,
-                        format!(
-                            "give either grid.update = \"cone\" or `{arc}` (the old unweighted \
-                             arc), not both"
-                        ),
-                    ));
-                }
-                if conical.is_some() {
-                    // A default of "cone" gives way to the arc the file asks for.
-                    GridUpdate::Axis
-                } else {
-                    GridUpdate::Cone(ConeUpdate {
-                        half_angle: 0.5 * sonar.beam_width,
-                    })
-                }
-            }
-        };
-        let decay = if g.decay_amount.is_some() || g.decay_interval.is_some() {
-            let (Some(_), Some(interval)) = (g.decay_amount, g.decay_interval) else {
-                let missing = if g.decay_amount.is_none() {
-                    "grid.decay_amount"
-                } else {
-                    "grid.decay_interval"
-                };
-                return Err(self.error_at(
-                    missing,
-                    None,
-                    ScenarioErrorKind::Missing,
-                    "missing: decay needs both grid.decay_amount and grid.decay_interval"
-                        .to_owned(),
-                ));
-            };
-            Some(Decay {
-                amount: self.u8_of("grid.decay_amount", g.decay_amount, 1)?,
-                interval,
-            })
-        } else {
-            None
-        };
-        let cfg = GridConfig {
-            cell_size,
-            width: self.usize_of("grid.width", g.width, usize::try_from(auto_w).unwrap_or(1))?,
-            height: self.usize_of(
-                "grid.height",
-                g.height,
-                usize::try_from(auto_h).unwrap_or(1),
-            )?,
-            origin,
-            cv_max: self.u8_of("grid.cv_max", g.cv_max, gd.cv_max)?,
-            increment: self.u8_of("grid.increment", g.increment, gd.increment)?,
-            decrement: self.u8_of("grid.decrement", g.decrement, gd.decrement)?,
-            conical,
-            update,
-            decay,
-        };
+        let cfg = shared::grid(g, kind, 0.5 * sonar.beam_width, geometry)
+            .map_err(|e| self.section_error(e))?;
         cfg.validate().map_err(|e| {
             // A size the user did not write (the automatic grid, saturated at u32::MAX for
             // a huge world) is not theirs to blame: say what made it and what to set.
@@ -645,7 +404,12 @@ impl Scenario {
 #[cfg(test)]
 mod tests {
     use super::super::test_support::{MIN, parse, setup_of};
+    use super::super::{GridUpdateName, default_grid_update};
     use super::*;
+    use crate::control::ControllerParams;
+    use crate::escape::EscapeMode;
+    use crate::grid::{ConeUpdate, GridUpdate};
+    use crate::vff::VffParams;
 
     #[test]
     fn ring_and_ideal_sensors_get_one_table_slot_per_bearing() {

@@ -5,9 +5,15 @@ use alloc::format;
 use alloc::string::String;
 use alloc::vec::Vec;
 
+use super::sections::{
+    ConicalSetting, ControllerSection, EscapeSection, GridSection, NavigatorSection, ObstacleKind,
+    PathModeName, RobotSection, SafetySection, ScheduleSection, SensorSection, SimSection,
+    TargetSection, VffSection, VfhSection,
+};
+
 /// The TOML type a key takes.
 #[derive(Debug, Clone, Copy)]
-pub(super) enum Ty {
+pub(crate) enum Ty {
     Num,
     Int,
     Bool,
@@ -23,7 +29,7 @@ pub(super) enum Ty {
 }
 
 impl Ty {
-    pub(super) fn expected(&self) -> String {
+    pub(crate) fn expected(&self) -> String {
         match self {
             Ty::Num => "a number".into(),
             Ty::Int => "an integer".into(),
@@ -46,176 +52,194 @@ impl Ty {
 
 /// One key of the schema.
 #[derive(Debug, Clone, Copy)]
-pub(super) struct Field {
-    pub(super) key: &'static str,
-    pub(super) ty: Ty,
+pub(crate) struct Field {
+    /// The key as written.
+    pub(crate) key: &'static str,
+    /// Its TOML type.
+    pub(crate) ty: Ty,
+    /// Its documentation: what it is, its unit and its default.
+    pub(crate) doc: &'static str,
 }
 
-const fn f(key: &'static str, ty: Ty) -> Field {
-    Field { key, ty }
+/// The schema type of a section field's Rust type.
+pub(crate) trait KeyType {
+    /// The TOML type a file writes it as.
+    const TY: Ty;
 }
 
-const ROBOT: &[Field] = &[f("start", Ty::Pose), f("radius", Ty::Num)];
-const TARGET: &[Field] = &[f("position", Ty::Vec2), f("tolerance", Ty::Num)];
-const CONTROLLER: &[Field] = &[
-    f("k1", Ty::Num),
-    f("k2", Ty::Num),
-    f("v_max", Ty::Num),
-    f("omega_max", Ty::Num),
-    f("steer_filter_tau", Ty::Num),
-    f("turn_slowdown", Ty::Bool),
-    f("slowdown_repulsion", Ty::Num),
-    f("min_speed_fraction", Ty::Num),
-];
-const VFF: &[Field] = &[
-    f("fct", Ty::Num),
-    f("fcr", Ty::Num),
-    f("window", Ty::Int),
-    f("force_source", Ty::Choice(&["grid", "readings", "both"])),
-    f("min_distance", Ty::Num),
-    f("goal_repulsion_distance", Ty::Num),
-];
-const SENSOR: &[Field] = &[
-    f("kind", Ty::Choice(&["rotating", "ring", "ideal"])),
-    f("count", Ty::Int),
-    f("beam_width", Ty::Num),
-    f("beam_width_deg", Ty::Num),
-    f("rays", Ty::Int),
-    f("min_range", Ty::Num),
-    f("max_range", Ty::Num),
-    f("quantum", Ty::Num),
-    f("noise_std", Ty::Num),
-    f("miss_probability", Ty::Num),
-    f("echo_model", Ty::Choice(&["acoustic", "nearest"])),
-    f("critical_angle", Ty::Num),
-    f("critical_angle_deg", Ty::Num),
-    f("edge_strength", Ty::Num),
-    f("diffuse_strength", Ty::Num),
-    f("firing_groups", Ty::Int),
-];
-const SCHEDULE: &[Field] = &[
-    f("full_every", Ty::Int),
-    f("full_step", Ty::Num),
-    f("full_step_deg", Ty::Num),
-    f("targeted_count", Ty::Int),
-    f("targeted_span", Ty::Num),
-    f("targeted_span_deg", Ty::Num),
-    f("directions", Ty::Int),
-    f("extrapolated_weight", Ty::Num),
-    f("max_age", Ty::Num),
-    f("ranging_time", Ty::Num),
-    f("turret_steps_per_turn", Ty::Num),
-    f("turret_step_rate", Ty::Num),
-    f("settle_time", Ty::Num),
-    f("targeted_center", Ty::Choice(&["target", "travel"])),
-];
-const SAFETY: &[Field] = &[
-    f("enabled", Ty::Bool),
-    f("deceleration", Ty::Num),
-    f("margin", Ty::Num),
-    f("reaction_time", Ty::Num),
-    f("max_age", Ty::Num),
-    f("obstacle_speed", Ty::Num),
-    f("no_echo_range", Ty::Num),
-    f("echo_margin", Ty::Num),
-    f("free_range", Ty::Num),
-    f("occupied_cv", Ty::Int),
-];
-const NAVIGATOR: &[Field] = &[f("method", Ty::Choice(&["vff", "vfh+"]))];
-const VFH: &[Field] = &[
-    f("sector_width", Ty::Num),
-    f("sector_width_deg", Ty::Num),
-    f("window", Ty::Int),
-    f("safety_distance", Ty::Num),
-    f("threshold_low", Ty::Num),
-    f("threshold_high", Ty::Num),
-    f("wide_sectors", Ty::Int),
-    f("mu1", Ty::Num),
-    f("mu2", Ty::Num),
-    f("mu3", Ty::Num),
-    f("speed_density", Ty::Num),
-];
-const ESCAPE: &[Field] = &[
-    f("mode", Ty::Choice(&["off", "wall-follow"])),
-    f("window", Ty::Num),
-    f("progress", Ty::Num),
-    f("follow_distance", Ty::Num),
-    f("sense_range", Ty::Num),
-    f("line_tolerance", Ty::Num),
-    f("leave_gain", Ty::Num),
-    f("max_follow_time", Ty::Num),
-    f("follow_speed", Ty::Num),
-    f("occupied_cv", Ty::Int),
-];
-const GRID: &[Field] = &[
-    f("cell_size", Ty::Num),
-    f("cv_max", Ty::Int),
-    f("increment", Ty::Int),
-    f("decrement", Ty::Int),
-    f("origin", Ty::Vec2),
-    f("width", Ty::Int),
-    f("height", Ty::Int),
-    f("margin", Ty::Num),
-    f("conical", Ty::NumOrBool),
-    f("conical_deg", Ty::Num),
-    f("update", Ty::Choice(&["axis", "cone"])),
-    f("decay_amount", Ty::Int),
-    f("decay_interval", Ty::Num),
-];
-const SIM: &[Field] = &[
-    f("mode", Ty::Choice(&["sampled", "continuous"])),
-    f("control_period", Ty::Num),
-    f("t_max", Ty::Num),
-    f("rtol", Ty::Num),
-    f("atol", Ty::Num),
-    f("seed", Ty::Int),
-    f("stuck_time", Ty::Num),
-    f("stuck_distance", Ty::Num),
-    f("after_arrival", Ty::Num),
-    f("zigzag_threshold", Ty::Num),
-];
+impl KeyType for f64 {
+    const TY: Ty = Ty::Num;
+}
+impl KeyType for i64 {
+    const TY: Ty = Ty::Int;
+}
+impl KeyType for bool {
+    const TY: Ty = Ty::Bool;
+}
+impl KeyType for String {
+    const TY: Ty = Ty::Str;
+}
+impl KeyType for [f64; 2] {
+    const TY: Ty = Ty::Vec2;
+}
+impl KeyType for [f64; 3] {
+    const TY: Ty = Ty::Pose;
+}
+impl KeyType for ConicalSetting {
+    const TY: Ty = Ty::NumOrBool;
+}
+
+const fn f(key: &'static str, ty: Ty, doc: &'static str) -> Field {
+    Field { key, ty, doc }
+}
+
 const WORLD: &[Field] = &[
-    f("map", Ty::Str),
-    f("unknown_is_obstacle", Ty::Bool),
-    f("obstacles", Ty::Obstacles),
+    f(
+        "map",
+        Ty::Str,
+        "Path of a ROS `map.yaml`, relative to the scenario file.",
+    ),
+    f(
+        "unknown_is_obstacle",
+        Ty::Bool,
+        "Whether the map's unknown cells are obstacles. Default false.",
+    ),
+    f(
+        "obstacles",
+        Ty::Obstacles,
+        "`[[world.obstacles]]`: the obstacles.",
+    ),
 ];
-const KINDS: &[&str] = &["circle", "box", "segment", "polyline", "polygon", "cluster"];
 pub(super) const OBSTACLE: &[Field] = &[
-    f("kind", Ty::Choice(KINDS)),
-    f("name", Ty::Str),
-    f("center", Ty::Vec2),
-    f("radius", Ty::Num),
-    f("size", Ty::Vec2),
-    f("half_extents", Ty::Vec2),
-    f("angle", Ty::Num),
-    f("angle_deg", Ty::Num),
-    f("from", Ty::Vec2),
-    f("to", Ty::Vec2),
-    f("points", Ty::Points),
-    f("closed", Ty::Bool),
-    f("shapes", Ty::Shapes),
-    f("velocity", Ty::Vec2),
-    f("waypoints", Ty::Points),
-    f("speed", Ty::Num),
-    f("mode", Ty::Choice(&["loop", "pingpong"])),
+    f("kind", Ty::Choice(ObstacleKind::NAMES), "The shape kind."),
+    f("name", Ty::Str, "Optional name."),
+    f("center", Ty::Vec2, "Centre `[x, y]`, m (circle, box)."),
+    f("radius", Ty::Num, "Radius, m (circle)."),
+    f("size", Ty::Vec2, "Full side lengths `[w, h]`, m (box)."),
+    f("half_extents", Ty::Vec2, "Half side lengths, m (box)."),
+    f("angle", Ty::Num, "Rotation, rad (box). Default 0."),
+    f("angle_deg", Ty::Num, "`angle` in degrees."),
+    f("from", Ty::Vec2, "Wall start `[x, y]`, m (segment)."),
+    f("to", Ty::Vec2, "Wall end `[x, y]`, m (segment)."),
+    f("points", Ty::Points, "Vertices, m (polyline, polygon)."),
+    f("closed", Ty::Bool, "Closed polyline. Default false."),
+    f("shapes", Ty::Shapes, "The shapes of a cluster."),
+    f("velocity", Ty::Vec2, "Constant velocity `[vx, vy]`, m/s."),
+    f("waypoints", Ty::Points, "Waypoint path `[[x, y], ...]`, m."),
+    f("speed", Ty::Num, "Speed along the waypoints, m/s."),
+    f(
+        "mode",
+        Ty::Choice(PathModeName::NAMES),
+        "How a waypoint path continues.",
+    ),
 ];
 pub(super) const TOP: &[Field] = &[
-    f("name", Ty::Str),
-    f("description", Ty::Str),
-    f("robot", Ty::Table(ROBOT)),
-    f("target", Ty::Table(TARGET)),
-    f("controller", Ty::Table(CONTROLLER)),
-    f("vff", Ty::Table(VFF)),
-    f("sensor", Ty::Table(SENSOR)),
-    f("schedule", Ty::Table(SCHEDULE)),
-    f("grid", Ty::Table(GRID)),
-    f("sim", Ty::Table(SIM)),
-    f("safety", Ty::Table(SAFETY)),
-    f("escape", Ty::Table(ESCAPE)),
-    f("navigator", Ty::Table(NAVIGATOR)),
-    f("vfh", Ty::Table(VFH)),
-    f("world", Ty::Table(WORLD)),
+    f("name", Ty::Str, "Short name."),
+    f("description", Ty::Str, "What the scenario shows."),
+    f(
+        "robot",
+        Ty::Table(RobotSection::FIELDS),
+        "The start pose and the footprint.",
+    ),
+    f("target", Ty::Table(TargetSection::FIELDS), "Where to go."),
+    f(
+        "controller",
+        Ty::Table(ControllerSection::FIELDS),
+        "The steering and speed law.",
+    ),
+    f("vff", Ty::Table(VffSection::FIELDS), "The force law."),
+    f(
+        "sensor",
+        Ty::Table(SensorSection::FIELDS),
+        "The sensor and the sonar model.",
+    ),
+    f(
+        "schedule",
+        Ty::Table(ScheduleSection::FIELDS),
+        "The scan schedule, the sensor timing and the reading table.",
+    ),
+    f(
+        "grid",
+        Ty::Table(GridSection::FIELDS),
+        "The certainty grid.",
+    ),
+    f("sim", Ty::Table(SimSection::FIELDS), "The simulator."),
+    f(
+        "safety",
+        Ty::Table(SafetySection::FIELDS),
+        "The safety governor.",
+    ),
+    f(
+        "escape",
+        Ty::Table(EscapeSection::FIELDS),
+        "Trap detection and escape.",
+    ),
+    f(
+        "navigator",
+        Ty::Table(NavigatorSection::FIELDS),
+        "Which method turns the grid into a heading.",
+    ),
+    f("vfh", Ty::Table(VfhSection::FIELDS), "VFH+."),
+    f(
+        "world",
+        Ty::Table(WORLD),
+        "A ROS map and a list of obstacles.",
+    ),
 ];
+
+/// One key of the scenario format: its dotted path (`controller.k1`; an obstacle's keys as
+/// `world.obstacles[].radius`), the TOML type it takes and its documentation (meaning, unit,
+/// default).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct KeyInfo {
+    /// The dotted path.
+    pub path: String,
+    /// What the file must write, e.g. `a number` or `one of "axis", "cone"`.
+    pub expected: String,
+    /// What the key is, its unit and its default.
+    pub doc: &'static str,
+}
+
+/// Every key of the scenario format, in the schema's order: the table the checker, the
+/// overrides and the robot configuration's shared sections use.
+///
+/// ```
+/// let keys = vff_core::scenario::schema_keys();
+/// let k1 = keys.iter().find(|k| k.path == "controller.k1").unwrap();
+/// assert_eq!(k1.expected, "a number");
+/// assert!(k1.doc.contains("Default 0.5"));
+/// assert!(keys.iter().any(|k| k.path == "world.obstacles[].radius"));
+/// ```
+pub fn schema_keys() -> Vec<KeyInfo> {
+    fn walk(prefix: &str, fields: &[Field], out: &mut Vec<KeyInfo>) {
+        for f in fields {
+            let path = if prefix.is_empty() {
+                f.key.to_owned()
+            } else {
+                format!("{prefix}.{}", f.key)
+            };
+            match f.ty {
+                Ty::Table(sub) => walk(&path, sub, out),
+                Ty::Obstacles => {
+                    out.push(KeyInfo {
+                        path: path.clone(),
+                        expected: f.ty.expected(),
+                        doc: f.doc,
+                    });
+                    walk(&format!("{path}[]"), OBSTACLE, out);
+                }
+                _ => out.push(KeyInfo {
+                    path,
+                    expected: f.ty.expected(),
+                    doc: f.doc,
+                }),
+            }
+        }
+    }
+    let mut out = Vec::new();
+    walk("", TOP, &mut out);
+    out
+}
 
 /// Levenshtein distance between `a` and `b` (characters).
 fn edit_distance(a: &str, b: &str) -> usize {
@@ -253,7 +277,108 @@ pub(super) fn suggest<'a>(word: &str, candidates: impl Iterator<Item = &'a str>)
 
 #[cfg(test)]
 mod tests {
+    use super::super::{ObstacleSpec, WorldSection};
     use super::*;
+
+    /// The field names serde's derive gives a struct: a deserializer that records what
+    /// `deserialize_struct` is asked for and stops.
+    fn serde_fields<T: for<'de> serde::Deserialize<'de>>() -> Vec<&'static str> {
+        struct Probe<'a>(&'a mut Vec<&'static str>);
+        impl<'de> serde::Deserializer<'de> for Probe<'_> {
+            type Error = serde::de::value::Error;
+            fn deserialize_any<V: serde::de::Visitor<'de>>(
+                self,
+                _: V,
+            ) -> Result<V::Value, Self::Error> {
+                Err(serde::de::Error::custom("probe"))
+            }
+            fn deserialize_struct<V: serde::de::Visitor<'de>>(
+                self,
+                _: &'static str,
+                fields: &'static [&'static str],
+                _: V,
+            ) -> Result<V::Value, Self::Error> {
+                self.0.extend_from_slice(fields);
+                Err(serde::de::Error::custom("probe"))
+            }
+            serde::forward_to_deserialize_any! {
+                bool i8 i16 i32 i64 i128 u8 u16 u32 u64 u128 f32 f64 char str string bytes
+                byte_buf option unit unit_struct newtype_struct seq tuple tuple_struct map enum
+                identifier ignored_any
+            }
+        }
+        let mut names = Vec::new();
+        let _ = T::deserialize(Probe(&mut names));
+        names
+    }
+
+    fn keys_of(fields: &[Field]) -> Vec<&'static str> {
+        fields.iter().map(|f| f.key).collect()
+    }
+
+    #[test]
+    fn every_table_of_the_schema_is_exactly_the_keys_serde_reads() {
+        assert_eq!(keys_of(WORLD), serde_fields::<WorldSection>());
+        assert_eq!(keys_of(OBSTACLE), serde_fields::<ObstacleSpec>());
+        assert_eq!(keys_of(TOP), serde_fields::<super::super::Scenario>());
+        assert_eq!(
+            keys_of(ControllerSection::FIELDS),
+            serde_fields::<ControllerSection>()
+        );
+        assert_eq!(keys_of(GridSection::FIELDS), serde_fields::<GridSection>());
+    }
+
+    #[test]
+    fn the_scenario_format_document_lists_every_key() {
+        let doc = include_str!("../../../../docs/scenario-format.md");
+        // The key table: `| **[section]** `key` | ...` starts a section, `| `key` | ...`
+        // continues it; a row may name several keys, `(deg)` says the key has a `_deg` twin.
+        let mut rows: Vec<(String, String)> = Vec::new();
+        let mut section = String::new();
+        for line in doc.lines().filter(|l| l.starts_with("| ")) {
+            let first = line.split(" | ").next().unwrap_or("");
+            let mut cell = first.trim_start_matches("| ");
+            if let Some(rest) = cell.strip_prefix("**[") {
+                let (name, after) = rest.split_once("]**").unwrap_or((rest, ""));
+                section = name.to_owned();
+                cell = after;
+            }
+            for key in cell.split('`').skip(1).step_by(2) {
+                rows.push((format!("{section}.{key}"), line.to_owned()));
+            }
+        }
+        let robot_only: Vec<&str> = super::super::shared::only_in_robot_configs()
+            .iter()
+            .map(|(k, _)| *k)
+            .collect();
+        for k in schema_keys() {
+            let path = k.path.as_str();
+            if path.starts_with("world.obstacles") || robot_only.contains(&path) {
+                continue;
+            }
+            let path = path.strip_prefix('.').unwrap_or(path);
+            let path = if matches!(path, "name" | "description") {
+                format!(".{path}")
+            } else {
+                path.to_owned()
+            };
+            let documented = match path.strip_suffix("_deg") {
+                Some(base) => rows.iter().any(|(p, row)| p == base && row.contains("deg")),
+                None => rows.iter().any(|(p, _)| *p == path),
+            };
+            assert!(
+                documented,
+                "docs/scenario-format.md does not document `{path}`"
+            );
+        }
+    }
+
+    #[test]
+    fn every_key_is_documented_in_the_schema() {
+        for k in schema_keys() {
+            assert!(!k.doc.trim().is_empty(), "{} has no documentation", k.path);
+        }
+    }
 
     #[test]
     fn edit_distance_counts_insertions_deletions_and_substitutions() {

@@ -53,11 +53,13 @@ mod locate;
 mod location;
 mod overrides;
 mod sections;
+pub mod shared;
 #[cfg(test)]
 mod test_support;
 
 pub use self::builtin::{BUILTIN_GROUPS, builtin, builtin_group, builtin_names};
 pub use self::error::{ScenarioError, ScenarioErrorKind};
+pub use self::keys::{KeyInfo, schema_keys};
 pub use self::sections::{
     ConicalSetting, ControllerSection, EchoModelName, EscapeModeName, EscapeSection,
     ForceSourceName, GridSection, GridUpdateName, MethodName, NavigatorSection, ObstacleKind,

@@ -1,391 +1,396 @@
 //! The serde section types of a scenario file: one struct per `[section]`, its choice enums.
+//!
+//! Each section's keys are written once, in a `section!` invocation: it makes the serde
+//! struct (every key an `Option`, `None` = the default) and the section's schema table
+//! (`FIELDS`: each key's name, TOML type and documentation), which the checker, the
+//! overrides and the robot configuration read. A choice enum (`choice!`) likewise carries the
+//! strings a file may write.
 
 use alloc::string::String;
 use alloc::vec::Vec;
 
 use serde::{Deserialize, Serialize};
 
-/// `[robot]`: the start pose and the footprint.
-#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct RobotSection {
-    /// `start = [x, y, theta]`, m, m, rad. Default `[0, 0, 0]`.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub start: Option<[f64; 3]>,
-    /// Disc radius, m. Default 0.15.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub radius: Option<f64>,
+use super::keys::{Field, KeyType, Ty};
+
+/// A section: the serde struct (each key `Option<T>`, skipped when `None`; unknown keys are
+/// rejected) and its schema table `FIELDS`, from one list of documented keys.
+macro_rules! section {
+    (
+        $(#[doc = $sdoc:literal])*
+        pub struct $name:ident {
+            $(
+                $(#[doc = $doc:literal])*
+                $field:ident : $ty:ty,
+            )*
+        }
+    ) => {
+        $(#[doc = $sdoc])*
+        #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+        #[serde(deny_unknown_fields, default)]
+        pub struct $name {
+            $(
+                $(#[doc = $doc])*
+                #[serde(skip_serializing_if = "Option::is_none")]
+                pub $field: Option<$ty>,
+            )*
+        }
+
+        impl $name {
+            /// The section's keys in the schema, in the order they are declared.
+            pub(crate) const FIELDS: &'static [Field] = &[
+                $(Field {
+                    key: stringify!($field),
+                    ty: <$ty as KeyType>::TY,
+                    doc: concat!($($doc, "\n",)*),
+                },)*
+            ];
+        }
+    };
 }
 
-/// `[target]`: where to go.
-#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct TargetSection {
-    /// `position = [x, y]`, m. Required.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub position: Option<[f64; 2]>,
-    /// Arrival distance, m (the controller's `goal_tolerance`). Default 0.1.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub tolerance: Option<f64>,
+/// A choice enum: its variants and the string each is written as in a file.
+macro_rules! choice {
+    (
+        $(#[doc = $edoc:literal])*
+        pub enum $name:ident {
+            $(
+                $(#[doc = $doc:literal])*
+                $variant:ident = $text:literal,
+            )*
+        }
+    ) => {
+        $(#[doc = $edoc])*
+        #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+        pub enum $name {
+            $(
+                $(#[doc = $doc])*
+                #[serde(rename = $text)]
+                $variant,
+            )*
+        }
+
+        impl $name {
+            /// Every value as a file writes it, in declaration order.
+            pub const NAMES: &'static [&'static str] = &[$($text),*];
+
+            /// The value as a file writes it.
+            pub fn name(&self) -> &'static str {
+                match self {
+                    $(Self::$variant => $text,)*
+                }
+            }
+        }
+
+        impl KeyType for $name {
+            const TY: Ty = Ty::Choice(Self::NAMES);
+        }
+    };
 }
 
-/// `[controller]`: the steering and speed law.
-#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct ControllerSection {
-    /// Velocity constant, (m/s) per force unit. Default 0.5.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub k1: Option<f64>,
-    /// Steering constant, 1/s. Default 3.0.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub k2: Option<f64>,
-    /// Speed limit, m/s. Default 0.3.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub v_max: Option<f64>,
-    /// Turn-rate limit, rad/s. Default 2.0.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub omega_max: Option<f64>,
-    /// Time constant of the turn-rate low-pass, s. Default none (no filter).
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub steer_filter_tau: Option<f64>,
-    /// Slow down in sharp turns. Default false.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub turn_slowdown: Option<bool>,
-    /// Repulsion magnitude (force units) at which the obstacle slow-down is full. Default
-    /// none (no obstacle slow-down).
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub slowdown_repulsion: Option<f64>,
-    /// Lowest speed fraction the slow-downs may leave, in `[0, 1]`. Default 0.1.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub min_speed_fraction: Option<f64>,
+section! {
+    /// `[robot]`: the start pose and the footprint.
+    pub struct RobotSection {
+        /// `start = [x, y, theta]`, m, m, rad. Default `[0, 0, 0]`.
+        start: [f64; 3],
+        /// Disc radius, m. Default 0.15.
+        radius: f64,
+    }
 }
 
-/// `vff.force_source` as written.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum ForceSourceName {
-    /// `"grid"`.
-    Grid,
-    /// `"readings"`.
-    Readings,
-    /// `"both"`.
-    Both,
+section! {
+    /// `[target]`: where to go.
+    pub struct TargetSection {
+        /// `position = [x, y]`, m. Required.
+        position: [f64; 2],
+        /// Arrival distance, m (the controller's `goal_tolerance`). Default 0.1.
+        tolerance: f64,
+    }
 }
 
-/// `[vff]`: the force law.
-#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct VffSection {
-    /// Attractive force magnitude `Fct`. Default 1.0.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub fct: Option<f64>,
-    /// Repulsive constant `Fcr`. Default 0.01.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub fcr: Option<f64>,
-    /// Active window side, cells, odd. Default 33.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub window: Option<i64>,
-    /// `"grid"` (default), `"readings"` or `"both"`.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub force_source: Option<ForceSourceName>,
-    /// Smallest distance in `C / d^2`, m. Default 0.05.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub min_distance: Option<f64>,
-    /// Goal-scaled repulsion (Ge & Cui 2000): within this distance of the target (m) the
-    /// repulsion is scaled by `(d_goal / D)^2`. Default none (off).
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub goal_repulsion_distance: Option<f64>,
+section! {
+    /// `[controller]`: the steering and speed law.
+    pub struct ControllerSection {
+        /// Velocity constant, (m/s) per force unit. Default 0.5.
+        k1: f64,
+        /// Steering constant, 1/s. Default 3.0.
+        k2: f64,
+        /// Speed limit, m/s. Default 0.3.
+        v_max: f64,
+        /// Turn-rate limit, rad/s. Default 2.0.
+        omega_max: f64,
+        /// Time constant of the turn-rate low-pass, s. Default none (no filter).
+        steer_filter_tau: f64,
+        /// Slow down in sharp turns. Default false.
+        turn_slowdown: bool,
+        /// Repulsion magnitude (force units) at which the obstacle slow-down is full. Default
+        /// none (no obstacle slow-down).
+        slowdown_repulsion: f64,
+        /// Lowest speed fraction the slow-downs may leave, in `[0, 1]`. Default 0.1.
+        min_speed_fraction: f64,
+        /// Arrival distance, m. Default 0.1. Robot configuration only: a scenario gives it
+        /// as `target.tolerance`.
+        goal_tolerance: f64,
+    }
 }
 
-/// `schedule.targeted_center` as written.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum TargetedCenterName {
-    /// `"target"`: about the line to the target (the paper's).
-    Target,
-    /// `"travel"`: about the direction the robot is steering to.
-    Travel,
+choice! {
+    /// `vff.force_source` as written.
+    pub enum ForceSourceName {
+        /// `"grid"`.
+        Grid = "grid",
+        /// `"readings"`.
+        Readings = "readings",
+        /// `"both"`.
+        Both = "both",
+    }
 }
 
-/// `navigator.method` as written.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-pub enum MethodName {
-    /// `"vff"`: the paper's Virtual Force Field.
-    #[serde(rename = "vff")]
-    Vff,
-    /// `"vfh+"`: VFH+ on the same grid.
-    #[serde(rename = "vfh+")]
-    VfhPlus,
+section! {
+    /// `[vff]`: the force law.
+    pub struct VffSection {
+        /// Attractive force magnitude `Fct`. Default 1.0.
+        fct: f64,
+        /// Repulsive constant `Fcr`. Default 0.01.
+        fcr: f64,
+        /// Active window side, cells, odd. Default 33.
+        window: i64,
+        /// `"grid"` (default), `"readings"` or `"both"`.
+        force_source: ForceSourceName,
+        /// Smallest distance in `C / d^2`, m. Default 0.05.
+        min_distance: f64,
+        /// Goal-scaled repulsion (Ge & Cui 2000): within this distance of the target (m) the
+        /// repulsion is scaled by `(d_goal / D)^2`. Default none (off).
+        goal_repulsion_distance: f64,
+    }
 }
 
-/// `[navigator]`: which method turns the grid into a heading.
-#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct NavigatorSection {
-    /// `"vff"` (default) or `"vfh+"`.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub method: Option<MethodName>,
+choice! {
+    /// `schedule.targeted_center` as written.
+    pub enum TargetedCenterName {
+        /// `"target"`: about the line to the target (the paper's).
+        Target = "target",
+        /// `"travel"`: about the direction the robot is steering to.
+        Travel = "travel",
+    }
 }
 
-/// `[vfh]`: VFH+ (see `vff_core::vfh`). Every key defaults to [`VfhParams::default`]'s value.
-///
-/// [`VfhParams::default`]: crate::vfh::VfhParams::default
-#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct VfhSection {
-    /// Sector width, rad. Default 5 degrees.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub sector_width: Option<f64>,
-    /// `sector_width` in degrees.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub sector_width_deg: Option<f64>,
-    /// Active window side, cells, odd. Default 21.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub window: Option<i64>,
-    /// Clearance added to the robot radius, m. Default 0.1.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub safety_distance: Option<f64>,
-    /// Below this a sector is free. Default 40.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub threshold_low: Option<f64>,
-    /// Above this a sector is blocked. Default 80.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub threshold_high: Option<f64>,
-    /// Openings wider than this many sectors are wide. Default 16.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub wide_sectors: Option<i64>,
-    /// Weight of the angle to the target. Default 5.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub mu1: Option<f64>,
-    /// Weight of the angle to the heading. Default 2.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub mu2: Option<f64>,
-    /// Weight of the angle to the previous direction. Default 2.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub mu3: Option<f64>,
-    /// Histogram value in the chosen direction at which the speed reaches its floor.
-    /// Default 200.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub speed_density: Option<f64>,
+choice! {
+    /// `navigator.method` as written.
+    pub enum MethodName {
+        /// `"vff"`: the paper's Virtual Force Field.
+        Vff = "vff",
+        /// `"vfh+"`: VFH+ on the same grid.
+        VfhPlus = "vfh+",
+    }
 }
 
-/// `escape.mode` as written.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum EscapeModeName {
-    /// `"off"`: the published VFF.
-    Off,
-    /// `"wall-follow"`: boundary following with Bug2's leaving rule.
-    WallFollow,
+section! {
+    /// `[navigator]`: which method turns the grid into a heading.
+    pub struct NavigatorSection {
+        /// `"vff"` (default) or `"vfh+"`.
+        method: MethodName,
+    }
 }
 
-/// `[safety]`: the safety governor (see `vff_core::safety`). Every key defaults to
-/// [`SafetyConfig::default`]'s value.
-///
-/// [`SafetyConfig::default`]: crate::safety::SafetyConfig::default
-#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct SafetySection {
-    /// Limit the speed to what the readings back. Default true (false in continuous mode).
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub enabled: Option<bool>,
-    /// Braking deceleration, m/s^2. Default 0.5.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub deceleration: Option<f64>,
-    /// Clearance kept at the stopping point, m. Default 0.05.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub margin: Option<f64>,
-    /// Time before braking takes effect, s. Default 0.1.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub reaction_time: Option<f64>,
-    /// Readings older than this show nothing free, s. Default 12.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub max_age: Option<f64>,
-    /// Speed at which something unseen may enter space seen free, m/s. Default 0.05.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub obstacle_speed: Option<f64>,
-    /// How far a reading without echo counts as free, m. Default 2.0.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub no_echo_range: Option<f64>,
-    /// The free range of a reading stops this short of its echo, m. Default 0.05.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub echo_margin: Option<f64>,
-    /// The farthest any reading counts as free, m. Default: the sonar's diffuse range with
-    /// the acoustic echo model, no limit otherwise.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub free_range: Option<f64>,
-    /// Certainty value from which a grid cell is an obstacle to the governor. Default 3.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub occupied_cv: Option<i64>,
+section! {
+    /// `[vfh]`: VFH+ (see `vff_core::vfh`). Every key defaults to [`VfhParams::default`]'s value.
+    ///
+    /// [`VfhParams::default`]: crate::vfh::VfhParams::default
+    pub struct VfhSection {
+        /// Sector width, rad. Default 5 degrees.
+        sector_width: f64,
+        /// `sector_width` in degrees.
+        sector_width_deg: f64,
+        /// Active window side, cells, odd. Default 21.
+        window: i64,
+        /// Clearance added to the robot radius, m. Default 0.1.
+        safety_distance: f64,
+        /// Below this a sector is free. Default 40.
+        threshold_low: f64,
+        /// Above this a sector is blocked. Default 80.
+        threshold_high: f64,
+        /// Openings wider than this many sectors are wide. Default 16.
+        wide_sectors: i64,
+        /// Weight of the angle to the target. Default 5.
+        mu1: f64,
+        /// Weight of the angle to the heading. Default 2.
+        mu2: f64,
+        /// Weight of the angle to the previous direction. Default 2.
+        mu3: f64,
+        /// Histogram value in the chosen direction at which the speed reaches its floor.
+        /// Default 200.
+        speed_density: f64,
+    }
 }
 
-/// `[escape]`: trap detection and escape (see `vff_core::escape`). Every key defaults to
-/// [`EscapeConfig::default`]'s value.
-///
-/// [`EscapeConfig::default`]: crate::escape::EscapeConfig::default
-#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct EscapeSection {
-    /// `"off"` (default) or `"wall-follow"`.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub mode: Option<EscapeModeName>,
-    /// Seconds without progress that make a trap. Default 8.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub window: Option<f64>,
-    /// Progress toward the target that counts, m. Default 0.25.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub progress: Option<f64>,
-    /// Distance kept between the robot's disc and the boundary, m. Default 0.2.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub follow_distance: Option<f64>,
-    /// How far around the robot the boundary is looked for, m. Default 2.0.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub sense_range: Option<f64>,
-    /// Distance from the hit-target line that counts as on it, m. Default 0.15.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub line_tolerance: Option<f64>,
-    /// How much closer than the hit point the robot must be to leave, m. Default 0.2.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub leave_gain: Option<f64>,
-    /// Following longer than this counts as going all the way round, s. Default 60.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub max_follow_time: Option<f64>,
-    /// Speed while following, fraction of `controller.v_max`. Default 0.6.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub follow_speed: Option<f64>,
-    /// Certainty value from which a cell is part of a boundary. Default 3.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub occupied_cv: Option<i64>,
+choice! {
+    /// `escape.mode` as written.
+    pub enum EscapeModeName {
+        /// `"off"`: the published VFF.
+        Off = "off",
+        /// `"wall-follow"`: boundary following with Bug2's leaving rule.
+        WallFollow = "wall-follow",
+    }
 }
 
-/// `sensor.kind` as written.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum SensorKindName {
-    /// `"rotating"`: one sonar on a stepper turret.
-    Rotating,
-    /// `"ring"`: `count` fixed sonars.
-    Ring,
-    /// `"ideal"`: `count` exact instantaneous rays.
-    Ideal,
+section! {
+    /// `[safety]`: the safety governor (see `vff_core::safety`). Every key defaults to
+    /// [`SafetyConfig::default`]'s value.
+    ///
+    /// [`SafetyConfig::default`]: crate::safety::SafetyConfig::default
+    pub struct SafetySection {
+        /// Limit the speed to what the readings back. Default true (false in continuous mode).
+        enabled: bool,
+        /// Braking deceleration, m/s^2. Default 0.5.
+        deceleration: f64,
+        /// Clearance kept at the stopping point, m. Default 0.05.
+        margin: f64,
+        /// Time before braking takes effect, s. Default 0.1.
+        reaction_time: f64,
+        /// Readings older than this show nothing free, s. Default 12.
+        max_age: f64,
+        /// Speed at which something unseen may enter space seen free, m/s. Default 0.05.
+        obstacle_speed: f64,
+        /// How far a reading without echo counts as free, m. Default 2.0.
+        no_echo_range: f64,
+        /// The free range of a reading stops this short of its echo, m. Default 0.05.
+        echo_margin: f64,
+        /// The farthest any reading counts as free, m. Default: the sonar's diffuse range with
+        /// the acoustic echo model, no limit otherwise.
+        free_range: f64,
+        /// Certainty value from which a grid cell is an obstacle to the governor. Default 3.
+        occupied_cv: i64,
+    }
 }
 
-/// `[sensor]`: the sensor arrangement and the sonar model.
-#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct SensorSection {
-    /// `"rotating"` (default), `"ring"` or `"ideal"`.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub kind: Option<SensorKindName>,
-    /// Number of sonars / rays for `ring` and `ideal`, 1..=360. Default 12.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub count: Option<i64>,
-    /// Full beam width, rad. Default 55 degrees.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub beam_width: Option<f64>,
-    /// `beam_width` in degrees.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub beam_width_deg: Option<f64>,
-    /// Sub-rays sampling the cone. Default 15.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub rays: Option<i64>,
-    /// Minimum range, m. Default 0.03.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub min_range: Option<f64>,
-    /// Maximum range, m. Default 6.0.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub max_range: Option<f64>,
-    /// Reading resolution, m. Default 0.01.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub quantum: Option<f64>,
-    /// Gaussian range noise, m. Default 0.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub noise_std: Option<f64>,
-    /// Probability of a lost echo. Default 0.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub miss_probability: Option<f64>,
-    /// `"acoustic"` (default: specular surfaces, edges, corners, the beam pattern, ring
-    /// crosstalk) or `"nearest"` (the nearest surface anywhere in the cone).
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub echo_model: Option<EchoModelName>,
-    /// Largest angle between a sub-ray and a surface normal that still answers, rad.
-    /// Default 10 degrees.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub critical_angle: Option<f64>,
-    /// `critical_angle` in degrees.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub critical_angle_deg: Option<f64>,
-    /// Relative strength of an edge's echo, in [0, 1]. Default 0.25.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub edge_strength: Option<f64>,
-    /// Relative strength of the diffuse echo every surface gives, in [0, 1]. Default 0.25.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub diffuse_strength: Option<f64>,
-    /// A ring fired in this many interleaved groups. Default 1 (all together).
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub firing_groups: Option<i64>,
+section! {
+    /// `[escape]`: trap detection and escape (see `vff_core::escape`). Every key defaults to
+    /// [`EscapeConfig::default`]'s value.
+    ///
+    /// [`EscapeConfig::default`]: crate::escape::EscapeConfig::default
+    pub struct EscapeSection {
+        /// `"off"` (default) or `"wall-follow"`.
+        mode: EscapeModeName,
+        /// Seconds without progress that make a trap. Default 8.
+        window: f64,
+        /// Progress toward the target that counts, m. Default 0.25.
+        progress: f64,
+        /// Distance kept between the robot's disc and the boundary, m. Default 0.2.
+        follow_distance: f64,
+        /// How far around the robot the boundary is looked for, m. Default 2.0.
+        sense_range: f64,
+        /// Distance from the hit-target line that counts as on it, m. Default 0.15.
+        line_tolerance: f64,
+        /// How much closer than the hit point the robot must be to leave, m. Default 0.2.
+        leave_gain: f64,
+        /// Following longer than this counts as going all the way round, s. Default 60.
+        max_follow_time: f64,
+        /// Speed while following, fraction of `controller.v_max`. Default 0.6.
+        follow_speed: f64,
+        /// Certainty value from which a cell is part of a boundary. Default 3.
+        occupied_cv: i64,
+    }
 }
 
-/// `sensor.echo_model` as written.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum EchoModelName {
-    /// `"acoustic"`.
-    Acoustic,
-    /// `"nearest"`.
-    Nearest,
+choice! {
+    /// `sensor.kind` as written.
+    pub enum SensorKindName {
+        /// `"rotating"`: one sonar on a stepper turret.
+        Rotating = "rotating",
+        /// `"ring"`: `count` fixed sonars.
+        Ring = "ring",
+        /// `"ideal"`: `count` exact instantaneous rays.
+        Ideal = "ideal",
+    }
 }
 
-/// `[schedule]`: the scan schedule, the sensor timing and the reading table.
-#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct ScheduleSection {
-    /// A full scan every n-th cycle. Default 5.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub full_every: Option<i64>,
-    /// Full-scan step, rad. Default 36 degrees.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub full_step: Option<f64>,
-    /// `full_step` in degrees.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub full_step_deg: Option<f64>,
-    /// Readings per targeted cycle. Default 3.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub targeted_count: Option<i64>,
-    /// Span of a targeted cycle, rad. Default 54 degrees.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub targeted_span: Option<f64>,
-    /// `targeted_span` in degrees.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub targeted_span_deg: Option<f64>,
-    /// Angular resolution of the reading table: a reading supersedes the earlier cycles'
-    /// entries within half of 360 / `directions` degrees of its bearing. Default 10 for the
-    /// rotating sonar, `sensor.count` for a ring or the ideal sensor.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub directions: Option<i64>,
-    /// Weight of a reading-table entry not refreshed this cycle. Default 0.5.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub extrapolated_weight: Option<f64>,
-    /// Readings older than this (s) are dropped from the table. Default none.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub max_age: Option<f64>,
-    /// Time of one ranging, s. Default 0.065.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub ranging_time: Option<f64>,
-    /// Turret motor steps per turn. Default 4096.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub turret_steps_per_turn: Option<f64>,
-    /// Turret step rate, steps/s. Default 800.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub turret_step_rate: Option<f64>,
-    /// Settle time after a turret move, s. Default 0.02.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub settle_time: Option<f64>,
-    /// What targeted readings are centred on: `"target"` (the paper's) or `"travel"` (the
-    /// direction the robot steers to). Default `"travel"` with the safety governor on,
-    /// `"target"` with it off.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub targeted_center: Option<TargetedCenterName>,
+section! {
+    /// `[sensor]`: the sensor arrangement and the sonar model.
+    pub struct SensorSection {
+        /// `"rotating"` (default), `"ring"` or `"ideal"`.
+        kind: SensorKindName,
+        /// Number of sonars / rays for `ring` and `ideal`, 1..=360. Default 12.
+        count: i64,
+        /// Full beam width, rad. Default 55 degrees.
+        beam_width: f64,
+        /// `beam_width` in degrees.
+        beam_width_deg: f64,
+        /// Sub-rays sampling the cone. Default 15.
+        rays: i64,
+        /// Minimum range, m. Default 0.03.
+        min_range: f64,
+        /// Maximum range, m. Default 6.0.
+        max_range: f64,
+        /// Reading resolution, m. Default 0.01.
+        quantum: f64,
+        /// Gaussian range noise, m. Default 0.
+        noise_std: f64,
+        /// Probability of a lost echo. Default 0.
+        miss_probability: f64,
+        /// `"acoustic"` (default: specular surfaces, edges, corners, the beam pattern, ring
+        /// crosstalk) or `"nearest"` (the nearest surface anywhere in the cone).
+        echo_model: EchoModelName,
+        /// Largest angle between a sub-ray and a surface normal that still answers, rad.
+        /// Default 10 degrees.
+        critical_angle: f64,
+        /// `critical_angle` in degrees.
+        critical_angle_deg: f64,
+        /// Relative strength of an edge's echo, in [0, 1]. Default 0.25.
+        edge_strength: f64,
+        /// Relative strength of the diffuse echo every surface gives, in [0, 1]. Default 0.25.
+        diffuse_strength: f64,
+        /// A ring fired in this many interleaved groups. Default 1 (all together).
+        firing_groups: i64,
+    }
+}
+
+choice! {
+    /// `sensor.echo_model` as written.
+    pub enum EchoModelName {
+        /// `"acoustic"`.
+        Acoustic = "acoustic",
+        /// `"nearest"`.
+        Nearest = "nearest",
+    }
+}
+
+section! {
+    /// `[schedule]`: the scan schedule, the sensor timing and the reading table.
+    pub struct ScheduleSection {
+        /// A full scan every n-th cycle. Default 5.
+        full_every: i64,
+        /// Full-scan step, rad. Default 36 degrees.
+        full_step: f64,
+        /// `full_step` in degrees.
+        full_step_deg: f64,
+        /// Readings per targeted cycle. Default 3.
+        targeted_count: i64,
+        /// Span of a targeted cycle, rad. Default 54 degrees.
+        targeted_span: f64,
+        /// `targeted_span` in degrees.
+        targeted_span_deg: f64,
+        /// Angular resolution of the reading table: a reading supersedes the earlier cycles'
+        /// entries within half of 360 / `directions` degrees of its bearing. Default 10 for the
+        /// rotating sonar, `sensor.count` for a ring or the ideal sensor.
+        directions: i64,
+        /// Weight of a reading-table entry not refreshed this cycle. Default 0.5.
+        extrapolated_weight: f64,
+        /// Readings older than this (s) are dropped from the table. Default none.
+        max_age: f64,
+        /// Time of one ranging, s. Default 0.065.
+        ranging_time: f64,
+        /// Turret motor steps per turn. Default 4096.
+        turret_steps_per_turn: f64,
+        /// Turret step rate, steps/s. Default 800.
+        turret_step_rate: f64,
+        /// Settle time after a turret move, s. Default 0.02.
+        settle_time: f64,
+        /// What targeted readings are centred on: `"target"` (the paper's) or `"travel"` (the
+        /// direction the robot steers to). Default `"travel"` with the safety governor on,
+        /// `"target"` with it off.
+        targeted_center: TargetedCenterName,
+    }
 }
 
 /// `grid.conical`: `true` (the SRF-08's 27.5 degree half-angle), `false`, or a half-angle (rad).
@@ -398,15 +403,15 @@ pub enum ConicalSetting {
     HalfAngle(f64),
 }
 
-/// `grid.update` as written.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum GridUpdateName {
-    /// `"axis"`: HIMM along the acoustic axis (the paper); with `grid.conical`, the
-    /// unweighted arc.
-    Axis,
-    /// `"cone"`: the beam-aware update over the whole cone ([`crate::grid::ConeUpdate`]).
-    Cone,
+choice! {
+    /// `grid.update` as written.
+    pub enum GridUpdateName {
+        /// `"axis"`: HIMM along the acoustic axis (the paper); with `grid.conical`, the
+        /// unweighted arc.
+        Axis = "axis",
+        /// `"cone"`: the beam-aware update over the whole cone ([`crate::grid::ConeUpdate`]).
+        Cone = "cone",
+    }
 }
 
 /// The grid update a sensor of `kind` gets when `grid.update` is not given: `"cone"` for the
@@ -431,97 +436,74 @@ pub fn default_grid_update(kind: SensorKindName) -> GridUpdateName {
     }
 }
 
-/// `[grid]`: the certainty grid.
-#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct GridSection {
-    /// Cell side, m. Default 0.1.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub cell_size: Option<f64>,
-    /// Largest certainty value, 1..=255. Default 15.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub cv_max: Option<i64>,
-    /// HIMM increment. Default 3.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub increment: Option<i64>,
-    /// HIMM decrement. Default 1.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub decrement: Option<i64>,
-    /// Lower-left corner `[x, y]`, m. Default: automatic (see [`GridSection::margin`]).
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub origin: Option<[f64; 2]>,
-    /// Cells along x. Default: automatic.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub width: Option<i64>,
-    /// Cells along y. Default: automatic.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub height: Option<i64>,
-    /// Margin (m) of the automatic grid around the world's bounds, the start and the target.
-    /// Default 2.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub margin: Option<f64>,
-    /// Conical (beam-wide) update. Default false.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub conical: Option<ConicalSetting>,
-    /// Conical update with this half-angle in degrees.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub conical_deg: Option<f64>,
-    /// The update rule: `"axis"` or `"cone"` (half-angle `sensor.beam_width / 2`). Default:
-    /// [`default_grid_update`] of `sensor.kind`. `"cone"` excludes `conical`.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub update: Option<GridUpdateName>,
-    /// CV removed per decay interval; giving it (or `decay_interval`) enables decay.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub decay_amount: Option<i64>,
-    /// Decay interval, s.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub decay_interval: Option<f64>,
+section! {
+    /// `[grid]`: the certainty grid.
+    pub struct GridSection {
+        /// Cell side, m. Default 0.1.
+        cell_size: f64,
+        /// Largest certainty value, 1..=255. Default 15.
+        cv_max: i64,
+        /// HIMM increment. Default 3.
+        increment: i64,
+        /// HIMM decrement. Default 1.
+        decrement: i64,
+        /// Lower-left corner `[x, y]`, m. Default: automatic (see [`GridSection::margin`]).
+        origin: [f64; 2],
+        /// Cells along x. Default: automatic.
+        width: i64,
+        /// Cells along y. Default: automatic.
+        height: i64,
+        /// Margin (m) of the automatic grid around the world's bounds, the start and the target.
+        /// Default 2.
+        margin: f64,
+        /// Conical (beam-wide) update. Default false.
+        conical: ConicalSetting,
+        /// Conical update with this half-angle in degrees.
+        conical_deg: f64,
+        /// The update rule: `"axis"` or `"cone"` (half-angle `sensor.beam_width / 2`). Default:
+        /// [`default_grid_update`] of `sensor.kind`. `"cone"` excludes `conical`.
+        update: GridUpdateName,
+        /// CV removed per decay interval; giving it (or `decay_interval`) enables decay.
+        decay_amount: i64,
+        /// Decay interval, s.
+        decay_interval: f64,
+    }
 }
 
-/// `sim.mode` as written.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum SimModeName {
-    /// `"sampled"`.
-    Sampled,
-    /// `"continuous"`.
-    Continuous,
+choice! {
+    /// `sim.mode` as written.
+    pub enum SimModeName {
+        /// `"sampled"`.
+        Sampled = "sampled",
+        /// `"continuous"`.
+        Continuous = "continuous",
+    }
 }
 
-/// `[sim]`: the simulator.
-#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct SimSection {
-    /// `"sampled"` (default) or `"continuous"`.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub mode: Option<SimModeName>,
-    /// Control period, s. Default 0.05.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub control_period: Option<f64>,
-    /// Time limit, s. Default 120.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub t_max: Option<f64>,
-    /// RK23 relative tolerance. Default 1e-3.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub rtol: Option<f64>,
-    /// RK23 absolute tolerance. Default 1e-6.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub atol: Option<f64>,
-    /// Noise seed, `>= 0`. Default 0.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub seed: Option<i64>,
-    /// Stuck detection time, s. Default 20.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub stuck_time: Option<f64>,
-    /// Stuck detection progress, m. Default 0.05.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub stuck_distance: Option<f64>,
-    /// Time simulated after arrival, s. Default 2.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub after_arrival: Option<f64>,
-    /// Turn rate counted by the zigzag index, rad/s. Default 0.1.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub zigzag_threshold: Option<f64>,
+section! {
+    /// `[sim]`: the simulator.
+    pub struct SimSection {
+        /// `"sampled"` (default) or `"continuous"`.
+        mode: SimModeName,
+        /// Control period, s. Default 0.05.
+        control_period: f64,
+        /// Time limit, s. Default 120.
+        t_max: f64,
+        /// RK23 relative tolerance. Default 1e-3.
+        rtol: f64,
+        /// RK23 absolute tolerance. Default 1e-6.
+        atol: f64,
+        /// Noise seed, `>= 0`. Default 0.
+        seed: i64,
+        /// Stuck detection time, s. Default 20.
+        stuck_time: f64,
+        /// Stuck detection progress, m. Default 0.05.
+        stuck_distance: f64,
+        /// Time simulated after arrival, s. Default 2.
+        after_arrival: f64,
+        /// Turn rate counted by the zigzag index, rad/s. Default 0.1.
+        zigzag_threshold: f64,
+    }
 }
 
 /// `[world]`: a ROS map and a list of obstacles.
@@ -539,37 +521,25 @@ pub struct WorldSection {
     pub obstacles: Vec<ObstacleSpec>,
 }
 
-/// An obstacle's (or a cluster shape's) `kind`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum ObstacleKind {
-    /// `center`, `radius`.
-    Circle,
-    /// `center`, `size = [w, h]` or `half_extents`, `angle`.
-    Box,
-    /// A wall `from` -> `to`.
-    Segment,
-    /// Walls through `points`, `closed` or not.
-    Polyline,
-    /// A solid simple polygon through `points` (convex or not).
-    Polygon,
-    /// Several `shapes` moved together.
-    Cluster,
+choice! {
+    /// An obstacle's (or a cluster shape's) `kind`.
+    pub enum ObstacleKind {
+        /// `center`, `radius`.
+        Circle = "circle",
+        /// `center`, `size = [w, h]` or `half_extents`, `angle`.
+        Box = "box",
+        /// A wall `from` -> `to`.
+        Segment = "segment",
+        /// Walls through `points`, `closed` or not.
+        Polyline = "polyline",
+        /// A solid simple polygon through `points` (convex or not).
+        Polygon = "polygon",
+        /// Several `shapes` moved together.
+        Cluster = "cluster",
+    }
 }
 
 impl ObstacleKind {
-    /// The name in scenario files.
-    pub fn name(&self) -> &'static str {
-        match self {
-            Self::Circle => "circle",
-            Self::Box => "box",
-            Self::Segment => "segment",
-            Self::Polyline => "polyline",
-            Self::Polygon => "polygon",
-            Self::Cluster => "cluster",
-        }
-    }
-
     pub(super) fn keys(&self) -> &'static [&'static str] {
         match self {
             Self::Circle => &["center", "radius"],
@@ -582,14 +552,14 @@ impl ObstacleKind {
     }
 }
 
-/// `world.obstacles.mode`: how a waypoint path continues.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum PathModeName {
-    /// `"loop"` (default).
-    Loop,
-    /// `"pingpong"`.
-    Pingpong,
+choice! {
+    /// `world.obstacles.mode`: how a waypoint path continues.
+    pub enum PathModeName {
+        /// `"loop"` (default).
+        Loop = "loop",
+        /// `"pingpong"`.
+        Pingpong = "pingpong",
+    }
 }
 
 /// One `[[world.obstacles]]` entry, or one shape of a cluster (which takes no `name`,
