@@ -34,6 +34,7 @@ use std::path::{Path, PathBuf};
 use std::string::{String, ToString};
 use std::sync::mpsc::{self, Receiver, Sender, TryRecvError};
 
+use crate::fault::{FaultKind, HardwareError};
 use crate::robot::{RangePoll, RangeSensor};
 use crate::srf08::range_register_for;
 
@@ -169,6 +170,18 @@ impl fmt::Display for IioError {
 impl fmt::Debug for IioError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         fmt::Display::fmt(self, f)
+    }
+}
+
+impl HardwareError for IioError {
+    fn fault_kind(&self) -> FaultKind {
+        match self {
+            IioError::Io { .. } => FaultKind::Io,
+            IioError::Parse { .. } | IioError::WrongDevice { .. } => FaultKind::BadData,
+            IioError::Value { .. } => FaultKind::InvalidInput,
+            IioError::NotRanging { .. } => FaultKind::Unsupported,
+            IioError::WorkerGone { .. } => FaultKind::Disconnected,
+        }
     }
 }
 

@@ -63,6 +63,7 @@ extern crate std;
 #[cfg(feature = "std")]
 pub mod config;
 pub mod drive;
+pub mod fault;
 #[cfg(feature = "std")]
 pub mod iio;
 #[cfg(feature = "std")]

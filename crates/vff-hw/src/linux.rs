@@ -37,6 +37,7 @@ use std::string::{String, ToString};
 use std::time::Instant;
 use std::vec::Vec;
 
+use crate::fault::{FaultKind, HardwareError};
 use embedded_hal::delay::DelayNs;
 use embedded_hal::digital::{self, OutputPin};
 use embedded_hal::i2c::{self, I2c, Operation, SevenBitAddress};
@@ -598,6 +599,15 @@ impl fmt::Debug for LinuxSensorError {
 }
 
 impl core::error::Error for LinuxSensorError {}
+
+impl HardwareError for LinuxSensorError {
+    fn fault_kind(&self) -> FaultKind {
+        match self {
+            LinuxSensorError::I2c(e) => e.fault_kind(),
+            LinuxSensorError::Iio(e) => e.fault_kind(),
+        }
+    }
+}
 
 impl RangeSensor for LinuxSensor {
     type Error = LinuxSensorError;

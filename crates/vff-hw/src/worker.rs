@@ -17,6 +17,7 @@ use std::string::ToString;
 use std::sync::mpsc::{self, Receiver, Sender, TryRecvError};
 use std::time::Instant;
 
+use crate::fault::{FaultKind, HardwareError};
 use crate::robot::{RangePoll, RangeSensor};
 
 /// A job for the worker.
@@ -61,6 +62,16 @@ impl<E: fmt::Debug> fmt::Display for ThreadedError<E> {
 }
 
 impl<E: fmt::Debug> core::error::Error for ThreadedError<E> {}
+
+impl<E: HardwareError> HardwareError for ThreadedError<E> {
+    fn fault_kind(&self) -> FaultKind {
+        match self {
+            ThreadedError::Sensor(e) => e.fault_kind(),
+            ThreadedError::Timeout { .. } => FaultKind::Timeout,
+            ThreadedError::WorkerGone => FaultKind::Disconnected,
+        }
+    }
+}
 
 /// A range sensor whose bus transfers run on a worker thread. See the [module docs](self).
 pub struct Threaded<S: RangeSensor> {
@@ -247,13 +258,13 @@ mod tests {
     }
 
     impl RangeSensor for Gated {
-        type Error = &'static str;
-        fn start(&mut self) -> Result<(), &'static str> {
+        type Error = core::convert::Infallible;
+        fn start(&mut self) -> Result<(), Self::Error> {
             self.transfer();
             self.polls = 0;
             Ok(())
         }
-        fn poll(&mut self) -> Result<RangePoll, &'static str> {
+        fn poll(&mut self) -> Result<RangePoll, Self::Error> {
             self.transfer();
             self.polls += 1;
             Ok(if self.polls >= 3 {

@@ -19,6 +19,18 @@ type Time = Rc<Cell<f64>>;
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct Fault;
 
+impl core::fmt::Display for Fault {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.write_str("Fault")
+    }
+}
+
+impl vff_hw::fault::HardwareError for Fault {
+    fn fault_kind(&self) -> vff_hw::fault::FaultKind {
+        vff_hw::fault::FaultKind::I2c(embedded_hal::i2c::ErrorKind::Bus)
+    }
+}
+
 /// A sensor whose rangings take `actual` s, answering from a script (default: no echo).
 struct FakeSensor {
     time: Time,
@@ -589,7 +601,7 @@ fn bus_errors_past_the_deadline_are_a_fault_naming_the_last_error() {
     let faults: Vec<(f64, String)> = events
         .iter()
         .filter_map(|e| match &e.kind {
-            EventKind::SensorFault { error, .. } => Some((e.time, error.clone())),
+            EventKind::SensorFault { error, .. } => Some((e.time, error.to_string())),
             _ => None,
         })
         .collect();
@@ -597,6 +609,27 @@ fn bus_errors_past_the_deadline_are_a_fault_naming_the_last_error() {
     assert!(
         faults[0].1.contains("did not finish") && faults[0].1.contains("Fault"),
         "{faults:?}"
+    );
+    // The event carries the fault as a value: a timeout whose last poll failed on the bus.
+    let first = events
+        .iter()
+        .find_map(|e| match &e.kind {
+            EventKind::SensorFault { error, .. } => Some(error.clone()),
+            _ => None,
+        })
+        .unwrap();
+    assert_eq!(first.kind(), vff_hw::fault::FaultKind::Timeout);
+    let vff_hw::robot::SensorFault::Timeout {
+        after,
+        last_poll: Some(poll),
+    } = first
+    else {
+        panic!("expected a timeout with the last poll's error: {first:?}");
+    };
+    assert!((after - (0.036 + 0.05)).abs() < 1e-9, "{after}");
+    assert_eq!(
+        poll.kind,
+        vff_hw::fault::FaultKind::I2c(embedded_hal::i2c::ErrorKind::Bus)
     );
     // Start at the turret's arrival, fault 36 + 50 ms later; then retries 20 ms apart.
     let gap = faults[1].0 - faults[0].0;

@@ -224,17 +224,120 @@ pub enum RobotError<TE, DE> {
     Navigator(ParamError),
 }
 
-impl<TE: fmt::Debug, DE: fmt::Debug> fmt::Display for RobotError<TE, DE> {
+impl<TE: fmt::Display, DE: fmt::Display> fmt::Display for RobotError<TE, DE> {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
-            RobotError::Turret(e) => write!(f, "turret error: {e:?}"),
-            RobotError::Drive(e) => write!(f, "drive error: {e:?}"),
+            RobotError::Turret(e) => write!(f, "turret error: {e}"),
+            RobotError::Drive(e) => write!(f, "drive error: {e}"),
             RobotError::Navigator(e) => write!(f, "navigator: {e}"),
         }
     }
 }
 
-impl<TE: fmt::Debug, DE: fmt::Debug> core::error::Error for RobotError<TE, DE> {}
+impl<TE: fmt::Debug + fmt::Display, DE: fmt::Debug + fmt::Display> core::error::Error
+    for RobotError<TE, DE>
+{
+}
+
+impl<TE: HardwareError, DE: HardwareError> RobotError<TE, DE> {
+    /// What kind of fault it is; `None` for the navigator's (a software error).
+    pub fn fault_kind(&self) -> Option<FaultKind> {
+        match self {
+            RobotError::Turret(e) => Some(e.fault_kind()),
+            RobotError::Drive(e) => Some(e.fault_kind()),
+            RobotError::Navigator(_) => None,
+        }
+    }
+}
+
+/// A hardware error as a value, as the robot's events carry it: its kind for code that
+/// reacts to it and its driver's message for people. (The typed error itself goes back to
+/// the loop's caller in the [`RobotError`]; an event outlives it.)
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Fault {
+    /// What kind of fault.
+    pub kind: FaultKind,
+    /// The driver's description (its `Display` text).
+    pub message: String,
+}
+
+impl Fault {
+    /// The fault of error `e`.
+    pub fn of<E: HardwareError + ?Sized>(e: &E) -> Self {
+        Self {
+            kind: e.fault_kind(),
+            message: e.to_string(),
+        }
+    }
+}
+
+impl fmt::Display for Fault {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(&self.message)
+    }
+}
+
+/// Why a ranging failed.
+#[derive(Debug, Clone, PartialEq)]
+pub enum SensorFault {
+    /// The sensor refused to start a ranging.
+    Start(Fault),
+    /// The ranging did not finish within `after` seconds (its nominal time plus
+    /// `loop.ranging_margin`).
+    Timeout {
+        /// How long the loop waited, s.
+        after: f64,
+        /// The error of the last poll, if the sensor answered it with one rather than
+        /// "still ranging".
+        last_poll: Option<Fault>,
+    },
+}
+
+impl SensorFault {
+    /// What kind of fault it is.
+    pub fn kind(&self) -> FaultKind {
+        match self {
+            SensorFault::Start(f) => f.kind,
+            SensorFault::Timeout { .. } => FaultKind::Timeout,
+        }
+    }
+}
+
+impl fmt::Display for SensorFault {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            SensorFault::Start(e) => write!(f, "start: {e}"),
+            SensorFault::Timeout { after, last_poll } => {
+                write!(f, "ranging did not finish within {after:.3} s")?;
+                match last_poll {
+                    Some(e) => write!(f, " (last poll: {e})"),
+                    None => Ok(()),
+                }
+            }
+        }
+    }
+}
+
+/// The error an [`EventKind::Error`] reports: the loop halts on it.
+#[derive(Debug, Clone, PartialEq)]
+pub enum LoopError {
+    /// The turret failed.
+    Turret(Fault),
+    /// The drive failed.
+    Drive(Fault),
+    /// The navigator rejected a reading.
+    Navigator(ParamError),
+}
+
+impl fmt::Display for LoopError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            LoopError::Turret(e) => write!(f, "turret: {e}"),
+            LoopError::Drive(e) => write!(f, "drive: {e}"),
+            LoopError::Navigator(e) => write!(f, "{e}"),
+        }
+    }
+}
 
 /// The [`RobotError`] of a robot with turret `T` and drive `D`.
 pub type RobotFault<T, D> = RobotError<<T as TurretAxis>::Error, <D as Drive>::Error>;
@@ -281,7 +384,7 @@ pub enum EventKind {
         /// The limit that halts the robot.
         limit: u32,
         /// What went wrong.
-        error: String,
+        error: SensorFault,
     },
     /// The loop missed tick deadlines.
     Overrun {
@@ -300,12 +403,12 @@ pub enum EventKind {
         /// Which motor.
         motor: MotorGroup,
         /// The error.
-        error: String,
+        error: Fault,
     },
     /// A hardware or navigator error.
     Error {
         /// What failed.
-        error: String,
+        error: LoopError,
     },
     /// The robot halted.
     Stopped {

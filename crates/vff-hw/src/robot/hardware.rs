@@ -20,7 +20,7 @@ pub enum RangePoll {
 /// driving while it pings.
 pub trait RangeSensor {
     /// The sensor's error.
-    type Error: fmt::Debug;
+    type Error: HardwareError;
 
     /// Start one ranging; returns at once.
     fn start(&mut self) -> Result<(), Self::Error>;
@@ -38,7 +38,7 @@ pub trait RangeSensor {
 /// A sonar turret: points the sensor at a robot-frame angle, one step at a time.
 pub trait TurretAxis {
     /// The turret's error.
-    type Error: fmt::Debug;
+    type Error: HardwareError;
 
     /// Aim at direction `angle` (rad, robot frame) without moving.
     fn aim(&mut self, angle: f64);
@@ -69,7 +69,7 @@ pub trait TurretAxis {
 /// A drive that takes `(v, omega)` commands and counts its own motion (odometry).
 pub trait Drive {
     /// The drive's error.
-    type Error: fmt::Debug;
+    type Error: HardwareError;
 
     /// Command forward speed `v` (m/s) and turn rate `omega` (rad/s).
     fn set_velocity(&mut self, v: f64, omega: f64) -> Result<(), Self::Error>;
@@ -186,7 +186,10 @@ where
     }
 }
 
-impl<S: Stepper> TurretAxis for Turret<S> {
+impl<S: Stepper> TurretAxis for Turret<S>
+where
+    S::Error: HardwareError,
+{
     type Error = S::Error;
 
     fn aim(&mut self, angle: f64) {
@@ -222,7 +225,10 @@ impl<S: Stepper> TurretAxis for Turret<S> {
     }
 }
 
-impl<S: Stepper> Drive for DiffDrive<S> {
+impl<S: Stepper> Drive for DiffDrive<S>
+where
+    S::Error: HardwareError,
+{
     type Error = drive::Error<S::Error>;
 
     fn set_velocity(&mut self, v: f64, omega: f64) -> Result<(), Self::Error> {

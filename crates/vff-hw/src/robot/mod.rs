@@ -63,7 +63,6 @@ use core::fmt;
 use core::sync::atomic::{AtomicBool, Ordering};
 use core::time::Duration;
 use std::boxed::Box;
-use std::format;
 use std::string::{String, ToString};
 use std::sync::Arc;
 use std::time::Instant;
@@ -82,6 +81,7 @@ use vff_core::navigator::{Navigator, Reading};
 use vff_core::sim::{Observer, ReadingRecord, Severity};
 
 use crate::drive::{self, DiffDrive};
+use crate::fault::{FaultKind, HardwareError};
 use crate::srf08::{self, Srf08, Unit};
 use crate::stepper::{self, CoilOutputs, Direction, StepDir, Stepper, Uln2003};
 use crate::turret::Turret;
@@ -179,7 +179,7 @@ where
     next_control: f64,
     turret_credit: f64,
     consecutive_faults: u32,
-    last_poll_error: Option<String>,
+    last_poll_error: Option<Fault>,
     last_reading: f64,
     stale_deadline: f64,
     stuck: StuckDetector,
@@ -582,7 +582,7 @@ where
                         deadline: now + nominal + self.cfg.ranging_margin,
                     };
                 }
-                Err(e) => return Ok(self.sensor_fault(now, format!("start: {e:?}"))),
+                Err(e) => return Ok(self.sensor_fault(now, SensorFault::Start(Fault::of(&e)))),
             }
             return Ok(None);
         }
@@ -603,19 +603,16 @@ where
                 Ok(RangePoll::Busy) => true,
                 Err(e) => {
                     self.stats.busy_errors += 1;
-                    self.last_poll_error = Some(format!("{e:?}"));
+                    self.last_poll_error = Some(Fault::of(&e));
                     false
                 }
             };
             if now + TIME_EPS >= deadline {
-                let mut msg = format!(
-                    "ranging did not finish within {:.3} s",
-                    self.sensor.nominal_ranging_time() + self.cfg.ranging_margin
-                );
-                if let Some(e) = self.last_poll_error.take().filter(|_| !busy) {
-                    msg.push_str(&format!(" (last poll: {e})"));
-                }
-                return Ok(self.sensor_fault(now, msg));
+                let fault = SensorFault::Timeout {
+                    after: self.sensor.nominal_ranging_time() + self.cfg.ranging_margin,
+                    last_poll: self.last_poll_error.take().filter(|_| !busy),
+                };
+                return Ok(self.sensor_fault(now, fault));
             }
             self.phase = Phase::Ranging {
                 next_poll: now + self.cfg.poll_interval,
@@ -644,7 +641,7 @@ where
             self.emit(
                 now,
                 EventKind::Error {
-                    error: e.to_string(),
+                    error: LoopError::Navigator(e),
                 },
             );
             let _ = self.stop_with(now, StopReason::NavigatorFault);
@@ -666,7 +663,7 @@ where
     }
 
     /// Count a sensor fault; `Some(reason)` once the limit is reached, else retry later.
-    fn sensor_fault(&mut self, now: f64, error: String) -> Option<StopReason> {
+    fn sensor_fault(&mut self, now: f64, error: SensorFault) -> Option<StopReason> {
         self.consecutive_faults += 1;
         self.stats.sensor_faults += 1;
         let (consecutive, limit) = (self.consecutive_faults, self.cfg.max_sensor_faults);
@@ -743,7 +740,7 @@ where
                 now,
                 EventKind::ReleaseFailed {
                     motor: MotorGroup::Drive,
-                    error: format!("{e:?}"),
+                    error: Fault::of(&e),
                 },
             );
             first = Some(RobotError::Drive(e));
@@ -755,7 +752,7 @@ where
                 now,
                 EventKind::ReleaseFailed {
                     motor: MotorGroup::Turret,
-                    error: format!("{e:?}"),
+                    error: Fault::of(&e),
                 },
             );
             if first.is_none() {
@@ -794,7 +791,7 @@ where
         self.emit(
             now,
             EventKind::Error {
-                error: format!("drive: {e:?}"),
+                error: LoopError::Drive(Fault::of(&e)),
             },
         );
         let _ = self.stop_with(now, StopReason::DriveFault);
@@ -805,7 +802,7 @@ where
         self.emit(
             now,
             EventKind::Error {
-                error: format!("turret: {e:?}"),
+                error: LoopError::Turret(Fault::of(&e)),
             },
         );
         let _ = self.stop_with(now, StopReason::TurretFault);
