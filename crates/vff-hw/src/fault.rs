@@ -9,18 +9,11 @@
 //! ```
 //! use embedded_hal::i2c::{ErrorKind, NoAcknowledgeSource};
 //! use vff_hw::fault::{FaultKind, HardwareError};
-//! use vff_hw::robot::Fault;
-//! use vff_hw::sim::SimI2cError;
 //! use vff_hw::srf08;
-//! let e: srf08::Error<SimI2cError> =
-//!     srf08::Error::I2c(SimI2cError(ErrorKind::NoAcknowledge(NoAcknowledgeSource::Address)));
-//! assert_eq!(
-//!     e.fault_kind(),
-//!     FaultKind::I2c(ErrorKind::NoAcknowledge(NoAcknowledgeSource::Address))
-//! );
-//! let fault = Fault::of(&e);
-//! assert!(fault.message.starts_with("SRF-08 I2C bus error"));
-//! assert_eq!(fault.kind, e.fault_kind());
+//! let nack = ErrorKind::NoAcknowledge(NoAcknowledgeSource::Address);
+//! let e: srf08::Error<ErrorKind> = srf08::Error::I2c(nack);
+//! assert_eq!(e.fault_kind(), FaultKind::I2c(nack));
+//! assert!(e.to_string().starts_with("SRF-08 I2C bus error"));
 //! ```
 
 use core::convert::Infallible;

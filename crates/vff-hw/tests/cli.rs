@@ -1,4 +1,6 @@
 //! The `vff-robot` binary: exit codes, messages, a run against the emulation.
+// The robot, its configuration and the emulation need the `std` feature (default).
+#![cfg(feature = "std")]
 
 use std::path::PathBuf;
 use std::process::{Command, Output};

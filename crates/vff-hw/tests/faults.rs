@@ -1,6 +1,8 @@
 //! Fault injection through the emulation: under each fault the robot either carries on
 //! correctly (reaches the target without collision) or halts with every motor de-energised
 //! and a clear log line. Never a panic, never a motor left running.
+// The robot, its configuration and the emulation need the `std` feature (default).
+#![cfg(feature = "std")]
 
 mod support;
 

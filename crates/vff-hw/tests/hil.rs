@@ -1,6 +1,8 @@
 //! Hardware-in-the-loop: the whole robot stack (SRF-08 driver, ULN2003 turret, A4988 wheel
 //! drivers, turret, differential drive, robot loop, navigator) through the emulated bus and
 //! pins, compared with the pure simulator.
+// The robot, its configuration and the emulation need the `std` feature (default).
+#![cfg(feature = "std")]
 
 mod support;
 

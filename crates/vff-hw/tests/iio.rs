@@ -1,4 +1,6 @@
 //! The kernel IIO backend against a fake sysfs tree in a temporary directory.
+// The robot, its configuration and the emulation need the `std` feature (default).
+#![cfg(feature = "std")]
 
 use core::time::Duration;
 use std::path::Path;

@@ -1,4 +1,6 @@
 //! Recording a hardware-in-the-loop run to MCAP and reading it back.
+// The robot, its configuration and the emulation need the `std` feature (default).
+#![cfg(feature = "std")]
 
 mod support;
 

@@ -1,5 +1,7 @@
 //! The robot loop over scripted fakes of the sensor, turret, drive and clock: timing,
 //! watchdog, overruns, fault counting, halting.
+// The robot, its configuration and the emulation need the `std` feature (default).
+#![cfg(feature = "std")]
 
 use core::cell::{Cell, RefCell};
 use std::collections::VecDeque;

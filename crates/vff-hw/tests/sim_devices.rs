@@ -1,5 +1,7 @@
 //! The emulated hardware on its own, through the real drivers and raw bus transactions:
 //! the SRF-08's registers and timing, the steppers' decoding, the true pose, the clock.
+// The robot, its configuration and the emulation need the `std` feature (default).
+#![cfg(feature = "std")]
 
 use core::f64::consts::{PI, TAU};
 
