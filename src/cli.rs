@@ -563,6 +563,9 @@ fn log_error(path: &Path, e: RecordError) -> CliError {
         }
         RecordError::Param(p) => CliError::Usage(format!("{}: {p}", path.display())),
         RecordError::NotMcap => CliError::Usage(format!("{}: {e}", path.display())),
+        RecordError::Encode(_) => {
+            CliError::io(path, "write the run log", io::Error::other(e.to_string()))
+        }
     }
 }
 

@@ -22,7 +22,7 @@ use core::fmt::Write as _;
 use serde_json::{Value, json};
 use vff_core::metrics::{Metrics, Outcome, Sample};
 use vff_core::sim::{ReadingRecord, RunResult};
-use vff_io::record::{LogSummary, METADATA_NAME};
+use vff_io::record::{LOG_FORMAT, LogSummary, METADATA_NAME};
 
 /// The header of the trajectory CSV.
 pub const TRAJECTORY_HEADER: &str = "t,x,y,theta,v,omega,clearance";
@@ -260,6 +260,7 @@ pub const INSPECT_SCENARIO_LINES: usize = 12;
 ///   /events      foxglove.Log                     2
 ///   ...
 /// run: vff-core 0.1.0, sensor ideal, sim sampled
+/// log format: vff-run-log/2, messages protobuf
 /// scenario (first 12 of 95 lines; `vff inspect out/run.mcap --scenario` prints it all):
 ///   name = "paper-fig2b"
 ///   ...
@@ -324,6 +325,19 @@ pub fn inspect_text(path: &str, log: &LogSummary) -> String {
             get("sensor.kind"),
             get("sim.mode")
         );
+        let format = get("log_format");
+        let encoding = log
+            .topics
+            .first()
+            .map_or("?", |t| t.message_encoding.as_str());
+        let _ = write!(s, "log format: {format}, messages {encoding}");
+        if format != LOG_FORMAT {
+            let _ = write!(
+                s,
+                " (written by an earlier vff; this one writes {LOG_FORMAT})"
+            );
+        }
+        s.push('\n');
     }
     match log.scenario() {
         Some(text) => {

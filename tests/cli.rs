@@ -317,6 +317,38 @@ fn record_all_writes_one_log_per_run() {
 }
 
 #[test]
+fn inspect_reads_a_log_of_the_earlier_json_recorder_and_says_so() {
+    let dir = tempfile::tempdir().unwrap();
+    let fixture = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/json-log-v1.mcap");
+    let _ = std::fs::copy(&fixture, dir.path().join("old.mcap")).unwrap();
+    let o = vff(dir.path(), &["inspect", "old.mcap"]);
+    assert_eq!(code(&o), 0, "{}", stderr(&o));
+    let text = stdout(&o);
+    assert!(
+        text.starts_with("old.mcap: complete log, 318 messages"),
+        "{text}"
+    );
+    assert!(
+        text.contains("log format: vff-run-log/1, messages json (written by an earlier vff"),
+        "{text}"
+    );
+    let pose = text.lines().find(|l| l.contains("/robot/pose")).unwrap();
+    assert!(pose.ends_with(" 161"), "{pose}");
+    // Its scenario reruns; today's log of the same run says it is of today's format.
+    let s = vff(dir.path(), &["inspect", "old.mcap", "--scenario"]);
+    assert_eq!(code(&s), 0, "{}", stderr(&s));
+    let _ = write(dir.path(), "again.toml", &stdout(&s));
+    let again = run_json_of(dir.path(), &["again.toml", "--record", "new.mcap"]);
+    assert_eq!(again["samples"].as_u64(), Some(161));
+    let n = vff(dir.path(), &["inspect", "new.mcap"]);
+    let text = stdout(&n);
+    assert!(
+        text.contains("log format: vff-run-log/2, messages protobuf\n"),
+        "{text}"
+    );
+}
+
+#[test]
 fn inspect_scenario_reruns_to_the_identical_outcome_and_metrics() {
     let dir = tempfile::tempdir().unwrap();
     let first = run_json_of(

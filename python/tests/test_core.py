@@ -465,7 +465,7 @@ def test_record_writes_an_mcap_log_whose_poses_are_the_trajectory(
     tmp_path: Path, fig2b: vff.Scenario
 ) -> None:
     reader_mod = pytest.importorskip("mcap.reader")
-    import json
+    decoder_mod = pytest.importorskip("mcap_protobuf.decoder")
 
     path = tmp_path / "run.mcap"
     res = vff.run(fig2b, record=path)
@@ -474,19 +474,21 @@ def test_record_writes_an_mcap_log_whose_poses_are_the_trajectory(
     poses = []
     topics = set()
     with path.open("rb") as f:
-        for schema, channel, message in reader_mod.make_reader(f).iter_messages():
+        reader = reader_mod.make_reader(f, decoder_factories=[decoder_mod.DecoderFactory()])
+        for schema, channel, message, decoded in reader.iter_decoded_messages():
             topics.add(channel.topic)
+            assert channel.message_encoding == "protobuf"
             if channel.topic == "/robot/pose":
                 assert schema is not None and schema.name == "foxglove.PoseInFrame"
-                poses.append((message.log_time, json.loads(message.data)))
+                poses.append((message.log_time, decoded))
     assert {"/tf", "/robot/pose", "/grid", "/sonar", "/events"} <= topics
     assert len(poses) == len(res.t)
     i = len(poses) // 2
     log_time, msg = poses[i]
     assert log_time == round(res.t[i] * 1e9)
-    p, q = msg["pose"]["position"], msg["pose"]["orientation"]
-    assert (p["x"], p["y"]) == (res.x[i], res.y[i])
-    assert 2 * math.atan2(q["z"], q["w"]) == pytest.approx(res.theta[i], abs=1e-12)
+    p, q = msg.pose.position, msg.pose.orientation
+    assert (p.x, p.y) == (res.x[i], res.y[i])
+    assert 2 * math.atan2(q.z, q.w) == pytest.approx(res.theta[i], abs=1e-12)
 
 
 def test_record_into_a_missing_folder_is_a_record_error(

@@ -148,3 +148,52 @@ def test_short_empty_endless_and_odd_paths_raise_documented_errors(tmp_path: Pat
     assert e.value.filename == str(tmp_path)
     with pytest.raises(ValueError):
         vff.read_log("bad\0name.mcap")
+
+
+JSON_LOG = Path(__file__).resolve().parents[2] / "tests" / "data" / "json-log-v1.mcap"
+
+
+def test_a_log_of_the_earlier_json_recorder_reads_as_the_same_run_recorded_now(
+    tmp_path: Path,
+) -> None:
+    old = vff.read_log(JSON_LOG)
+    assert old["/grid"].attrs["metadata"]["log_format"] == "vff-run-log/1"
+    # The same scenario (its text is in the log), recorded by today's protobuf recorder.
+    scenario = vff.Scenario.from_toml_str(old["/grid"].attrs["metadata"]["scenario"], "fixture")
+    path = tmp_path / "now.mcap"
+    vff.run(scenario, record=path)
+    new = vff.read_log(path)
+    assert new["/grid"].attrs["metadata"]["log_format"] == "vff-run-log/2"
+    assert set(old) | {"/sonar/cone"} == set(new)  # the cones are new
+    for topic in ("/robot/pose", "/tf", "/events", "/forces"):
+        a, b = old[topic], new[topic]
+        assert list(a.columns) == list(b.columns), topic
+        assert len(a) == len(b), topic
+        numeric = [c for c in a.columns if a[c].dtype.kind == "f"]
+        # The JSON recorder rounded what is only drawn to 1e-6; poses were exact.
+        np.testing.assert_allclose(
+            a[numeric].to_numpy(), b[numeric].to_numpy(), atol=2e-6, err_msg=topic
+        )
+    assert list(old["/events"]["message"]) == list(new["/events"]["message"])
+    np.testing.assert_array_equal(old["/grid"]["data"].iloc[-1], new["/grid"]["data"].iloc[-1])
+    assert len(old["/sonar"]) == len(new["/sonar"])
+    np.testing.assert_allclose(
+        old["/sonar"][["x", "y", "bearing", "range", "intensity"]].to_numpy(),
+        new["/sonar"][["x", "y", "bearing", "range", "intensity"]].to_numpy(),
+        atol=2e-6,
+    )
+
+
+def test_a_protobuf_log_needs_its_schema_to_be_read(tmp_path: Path) -> None:
+    # A channel whose protobuf schema data is not a descriptor set: a clear error, no crash.
+    writer_mod = pytest.importorskip("mcap.writer")
+    path = tmp_path / "bad.mcap"
+    with path.open("wb") as f:
+        w = writer_mod.Writer(f)
+        w.start()
+        sid = w.register_schema(name="foxglove.Log", encoding="protobuf", data=b"\x01\x02")
+        cid = w.register_channel(topic="/events", message_encoding="protobuf", schema_id=sid)
+        w.add_message(channel_id=cid, log_time=0, data=b"\x08\x01", publish_time=0)
+        w.finish()
+    with pytest.raises(vff.VffError, match="/events"):
+        vff.read_log(path)

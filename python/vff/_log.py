@@ -1,8 +1,9 @@
 """Reading a run log (MCAP, as written by ``vff.run(sc, record=path)``) into DataFrames.
 
-The log's messages are Foxglove well-known schemas encoded as JSON (see the Rust module
-``vff_io::record``). :func:`read_log` turns each topic into one DataFrame with the log
-time and the fields worth analysing, flattened:
+The log's messages are Foxglove well-known schemas encoded as protobuf (see the Rust module
+``vff_io::record``); logs written before that, with the same schemas encoded as JSON, read
+the same. :func:`read_log` turns each topic into one DataFrame with the log time and the
+fields worth analysing, flattened:
 
 ========================  =================================================================
 topic                     columns
@@ -20,7 +21,7 @@ topic                     columns
 ``/vfh``                  ``log_time, t, x, y, direction, masked, primary`` (VFH+ runs:
                           ``masked`` a bool array per sector, True = blocked; ``primary``
                           the primary histogram; ``direction`` the chosen one, NaN: none)
-other topics              ``log_time, t, message`` (the decoded JSON)
+other topics              ``log_time, t, message`` (the decoded message as a dict)
 ========================  =================================================================
 
 Times are seconds. ``theta`` and ``bearing`` are yaw angles in radians from the
@@ -140,7 +141,10 @@ def _grid_row(msg: Json, t: float, meta: Json) -> Json:
     cell_stride = int(msg.get("cell_stride", 1))
     fields = msg.get("fields", [])
     offset = int(fields[0].get("offset", 0)) if fields else 0
-    raw = np.frombuffer(base64.b64decode(msg.get("data", "")), dtype=np.uint8)
+    data = msg.get("data", b"")
+    raw = np.frombuffer(
+        data if isinstance(data, (bytes, bytearray)) else base64.b64decode(data), dtype=np.uint8
+    )
     height = len(raw) // row_stride if row_stride > 0 else 0
     rows = raw[: height * row_stride].reshape(height, row_stride)
     data = rows[:, offset : offset + width * cell_stride : cell_stride][:, :width].copy()
@@ -222,6 +226,62 @@ _DECODERS: dict[str, Decoder] = {
     "/forces": _one(_forces_row),
     "/vfh": _one(_vfh_row),
 }
+
+
+def _proto_dict(msg: Any) -> Json:
+    """A protobuf message as the dict its JSON twin decodes to: fields by their names, times
+    and durations as ``{sec, nsec}``, enums as integers, bytes as bytes."""
+    out: Json = {}
+    for field in msg.DESCRIPTOR.fields:
+        value = getattr(msg, field.name)
+        repeated = getattr(field, "is_repeated", None)
+        if repeated is None:
+            repeated = field.label == field.LABEL_REPEATED
+        sub = field.message_type
+        if sub is not None and sub.full_name in ("google.protobuf.Timestamp", "google.protobuf.Duration"):
+            convert: Callable[[Any], Any] = lambda v: {"sec": v.seconds, "nsec": v.nanos}
+        elif sub is not None:
+            convert = _proto_dict
+        else:
+            convert = lambda v: v
+        out[field.name] = [convert(v) for v in value] if repeated else convert(value)
+    return out
+
+
+class _Protobuf:
+    """Decodes the protobuf messages of a log, one message class per schema (from the
+    schema's FileDescriptorSet, by ``mcap-protobuf-support``)."""
+
+    def __init__(self, fspath: str) -> None:
+        self.fspath = fspath
+        self.factory: Any = None
+        self.decoders: dict[int, Callable[[bytes], Any]] = {}
+
+    def decode(self, schema: Any, channel: Any, data: bytes) -> Json:
+        from . import VffError
+
+        if schema is None:
+            raise VffError(f"{self.fspath}: channel {channel.topic} has protobuf messages but no schema")
+        decoder = self.decoders.get(schema.id)
+        if decoder is None:
+            if self.factory is None:
+                try:
+                    from mcap_protobuf.decoder import DecoderFactory
+                except ImportError as e:
+                    raise VffError(
+                        f"{self.fspath}: reading protobuf run logs needs the "
+                        "mcap-protobuf-support package (pip install 'vff[mcap]')"
+                    ) from e
+                self.factory = DecoderFactory()
+            found = self.factory.decoder_for(channel.message_encoding, schema)
+            if found is None:
+                raise VffError(
+                    f"{self.fspath}: cannot decode {channel.topic} (schema {schema.name!r}, "
+                    f"encoding {schema.encoding!r})"
+                )
+            decoder = found
+            self.decoders[schema.id] = decoder
+        return _proto_dict(decoder(data))
 
 
 Message = tuple[Any, Any, Any]  # (schema or None, channel, message) as mcap yields them
@@ -312,22 +372,35 @@ def read_log(path: str | os.PathLike[str]) -> dict[str, pd.DataFrame]:
             )
         f.seek(0)
         messages, meta = _read_messages(f, fspath)
+        proto = _Protobuf(fspath)
         for schema, channel, message in messages:
             topic = str(channel.topic)
             if topic not in schemas:
                 schemas[topic] = str(schema.name) if schema is not None else ""
             log_time = message.log_time * 1e-9
-            if channel.message_encoding != "json":
+            if channel.message_encoding == "protobuf":
+                try:
+                    msg: Any = proto.decode(schema, channel, bytes(message.data))
+                except VffError:
+                    raise
+                except Exception as e:  # protobuf's DecodeError and kin
+                    raise VffError(
+                        f"{fspath}: a {topic} message at {log_time:.9f} s is not a valid "
+                        f"{schema.name if schema is not None else 'protobuf'} message ({e})"
+                    ) from e
+            elif channel.message_encoding == "json":
+                # A log from before the protobuf recorder.
+                try:
+                    msg = json.loads(message.data)
+                except ValueError as e:
+                    raise VffError(
+                        f"{fspath}: a {topic} message at {log_time:.9f} s is not valid JSON ({e})"
+                    ) from e
+            else:
                 rows.setdefault(topic, []).append(
                     {"log_time": log_time, "t": log_time, "message": bytes(message.data)}
                 )
                 continue
-            try:
-                msg = json.loads(message.data)
-            except ValueError as e:
-                raise VffError(
-                    f"{fspath}: a {topic} message at {log_time:.9f} s is not valid JSON ({e})"
-                ) from e
             decode = _DECODERS.get(topic, _one(_raw_row))
             t = _stamp(msg, log_time) if isinstance(msg, dict) else log_time
             bodies = decode(msg, t, meta) if isinstance(msg, dict) else [{"t": t, "message": msg}]

@@ -20,12 +20,14 @@ use vff_core::readings::Entry;
 use vff_core::sim::{ReadingRecord, SensorKind};
 use vff_core::vff::Forces;
 
-use super::json::{PushStr, fix, int, pose, string, time};
+use foxglove::messages::{LaserScan, Log};
+
+use super::proto::{pose, time};
 use super::writer::{copy_error, writer_gone};
 use super::{
     Compression, FRAME_ROBOT, FRAME_SONAR, FRAME_WORLD, LOG_FORMAT, LogLevel, MESSAGE_ENCODING,
     METADATA_NAME, METADATA_SCENARIO, RecordError, RecordOptions, RecordScene, SCHEMA_ENCODING,
-    TIME_SLACK, TOPIC_VFH, TOPICS, VERSION, VFH_RANGES, no_echo_range, schema,
+    TIME_SLACK, TOPIC_VFH, TOPICS, VERSION, VFH_RANGES, no_echo_range, proto,
 };
 
 // For the links of the docs.
@@ -46,6 +48,7 @@ struct ChannelIds {
     path: u16,
     grid: u16,
     sonar: u16,
+    cone: u16,
     forces: u16,
     world: u16,
     events: u16,
@@ -108,7 +111,7 @@ pub(super) struct Encoder<W: Write + Seek> {
     scene: RecordScene,
     any_moving: bool,
     force_scale: f64,
-    /// Reused JSON text buffer.
+    /// Reused buffer of an encoded message.
     buf: Vec<u8>,
     path: Vec<Pose2>,
     path_written: Option<f64>,
@@ -257,38 +260,29 @@ impl<W: Write + Seek> Encoder<W> {
             (k as usize) % n
         });
         let ns = nanos(h.t);
-        let mut s = core::mem::take(&mut self.buf);
-        s.clear();
-        s.push_str("{\"timestamp\":");
-        time(&mut s, ns);
-        s.push_str(",\"frame_id\":\"world\",\"pose\":");
-        pose(&mut s, fix, h.pose.x, h.pose.y, 0.0, 0.0);
-        s.push_str(",\"start_angle\":0,\"end_angle\":");
-        fix(&mut s, (n - 1) as f64 * h.sector_width);
-        s.push_str(",\"ranges\":[");
-        for (k, &blocked) in h.masked.iter().enumerate() {
-            if k > 0 {
-                s.push(b',');
-            }
-            let r = if chosen == Some(k) {
-                VFH_RANGES[2]
-            } else if blocked {
-                VFH_RANGES[0]
-            } else {
-                VFH_RANGES[1]
-            };
-            fix(&mut s, r);
-        }
-        s.push_str("],\"intensities\":[");
-        for (k, &v) in h.primary.iter().enumerate() {
-            if k > 0 {
-                s.push(b',');
-            }
-            fix(&mut s, f64::from(v));
-        }
-        s.push_str("]}");
-        self.emit(channel, ns, &s);
-        self.buf = s;
+        let msg = LaserScan {
+            timestamp: Some(time(ns)),
+            frame_id: FRAME_WORLD.into(),
+            pose: Some(pose(h.pose.x, h.pose.y, 0.0, 0.0)),
+            start_angle: 0.0,
+            end_angle: (n - 1) as f64 * h.sector_width,
+            ranges: h
+                .masked
+                .iter()
+                .enumerate()
+                .map(|(k, &blocked)| {
+                    if chosen == Some(k) {
+                        VFH_RANGES[2]
+                    } else if blocked {
+                        VFH_RANGES[0]
+                    } else {
+                        VFH_RANGES[1]
+                    }
+                })
+                .collect(),
+            intensities: h.primary.iter().map(|&v| f64::from(v)).collect(),
+        };
+        self.emit_msg(channel, ns, &msg);
     }
 
     /// See [`Recorder::flush`].
@@ -307,17 +301,15 @@ impl<W: Write + Seek> Encoder<W> {
     /// An `/events` message.
     fn log(&mut self, t: f64, level: LogLevel, message: &str) {
         let ns = nanos(t);
-        let mut s = core::mem::take(&mut self.buf);
-        s.clear();
-        s.push_str("{\"timestamp\":");
-        time(&mut s, ns);
-        s.push_str(",\"level\":");
-        int(&mut s, level as u64);
-        s.push_str(",\"message\":");
-        string(&mut s, message);
-        s.push_str(",\"name\":\"vff\",\"file\":\"\",\"line\":0}");
-        self.emit(self.ch.events, ns, &s);
-        self.buf = s;
+        let msg = Log {
+            timestamp: Some(time(ns)),
+            level: level as i32,
+            message: message.to_owned(),
+            name: "vff".to_owned(),
+            file: String::new(),
+            line: 0,
+        };
+        self.emit_msg(self.ch.events, ns, &msg);
     }
 
     /// See [`Recorder::finish`]; `grid` is the last grid if it changed after it was written.
@@ -395,6 +387,7 @@ impl<W: Write + Seek> Encoder<W> {
                     reading.range,
                     fresh_intensity(reading),
                 );
+                self.write_cones(t, &[(0.0, reading.range)]);
             }
             SensorKind::Ring { count } | SensorKind::Ideal { count } => {
                 if self
@@ -449,15 +442,15 @@ fn register_channels<W: Write + Seek>(w: &mut Writer<W>) -> Result<ChannelIds, M
         let sid = match schema_ids.get(schema) {
             Some(&id) => id,
             None => {
-                let text = schema::document_text(schema);
-                let id = w.add_schema(schema, SCHEMA_ENCODING, text.as_bytes())?;
+                let data = proto::schema(schema).map(|s| s.data).unwrap_or_default();
+                let id = w.add_schema(schema, SCHEMA_ENCODING, &data)?;
                 let _ = schema_ids.insert(schema, id);
                 id
             }
         };
         *slot = w.add_channel(sid, topic, MESSAGE_ENCODING, &none)?;
     }
-    let [tf, pose, path, grid, sonar, forces, world, events] = ids;
+    let [tf, pose, path, grid, sonar, cone, forces, world, events] = ids;
     Ok(ChannelIds {
         laser_schema: schema_ids.get("foxglove.LaserScan").copied().unwrap_or(0),
         vfh: None,
@@ -466,6 +459,7 @@ fn register_channels<W: Write + Seek>(w: &mut Writer<W>) -> Result<ChannelIds, M
         path,
         grid,
         sonar,
+        cone,
         forces,
         world,
         events,
@@ -524,39 +518,21 @@ mod tests {
     };
     use crate::record::{TOPIC_EVENTS, TOPIC_SONAR, TOPIC_TF, TOPIC_WORLD, summarize};
     use alloc::vec;
-    use serde_json::Value;
     use vff_core::math::angle_diff;
     use vff_core::world::{Obstacle, Shape, World};
 
     #[test]
-    fn schemas_are_json_schema_documents_titled_with_their_names() {
+    fn schemas_are_foxglove_s_protobuf_descriptors_named_after_them() {
         let (_, bytes, _) = ideal_log();
         let summary = mcap::Summary::read(bytes).unwrap().unwrap();
         assert_eq!(summary.schemas.len(), 7);
         for s in summary.schemas.values() {
-            let doc: Value = serde_json::from_slice(&s.data).unwrap();
-            assert_eq!(doc["title"], s.name.as_str());
-            assert_eq!(doc["type"], "object");
-            let required = doc["required"].as_array().unwrap();
-            for r in required {
-                assert!(
-                    doc["properties"].get(r.as_str().unwrap()).is_some(),
-                    "{}",
-                    s.name
-                );
-            }
+            let theirs = proto::schema(&s.name).unwrap();
+            assert_eq!(s.encoding, "protobuf", "{}", s.name);
+            assert_eq!(&s.data[..], &theirs.data[..], "{}", s.name);
+            // A FileDescriptorSet: field 1 (`file`), length-delimited.
+            assert_eq!(s.data.first(), Some(&0x0a), "{}", s.name);
         }
-        let grid = summary
-            .schemas
-            .values()
-            .find(|s| s.name == "foxglove.Grid")
-            .unwrap();
-        let doc: Value = serde_json::from_slice(&grid.data).unwrap();
-        assert_eq!(doc["properties"]["data"]["contentEncoding"], "base64");
-        assert_eq!(
-            doc["properties"]["timestamp"]["properties"]["nsec"]["maximum"],
-            999_999_999
-        );
     }
 
     #[test]

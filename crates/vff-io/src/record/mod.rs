@@ -1,4 +1,4 @@
-//! Run logs as MCAP files that Foxglove opens (feature `mcap`).
+//! Run logs as MCAP files that Foxglove opens.
 //!
 //! A [`Recorder`] is a [`sim::Observer`](vff_core::sim::Observer): hand it to
 //! [`sim::run`](vff_core::sim::run) and every trajectory sample, sonar reading and the outcome
@@ -18,10 +18,13 @@
 //! ```
 //!
 //! # What a log holds
-//! Every message is JSON (message encoding `json`) against a JSON Schema (schema encoding
-//! `jsonschema`) named after Foxglove's well-known schema, so Foxglove recognises it. Times
-//! are `{sec, nsec}` objects, byte arrays base64 strings, enums integers. The log time of a
-//! message is its simulated time (`t` seconds map to `round(t * 1e9)` ns). Frames: `world`
+//! Every message is one of Foxglove's well-known schemas, built with the `foxglove` crate's
+//! types ([`foxglove::messages`]) and encoded as protobuf (message encoding `protobuf`), with
+//! the schema's own descriptor set (schema encoding `protobuf`, schema name
+//! `foxglove.Grid` ...), so Foxglove shows it and any protobuf reader decodes it. Logs of
+//! vff before this (log format `vff-run-log/1`) held the same messages as JSON; `vff inspect`
+//! and Python's `vff.read_log` read both. The log time of a message is its simulated time
+//! (`t` seconds map to `round(t * 1e9)` ns). Frames: `world`
 //! (the simulator's fixed frame, z up), `robot` (x ahead, y to the left) and `sonar` (the
 //! sensor, x along the beam axis).
 //!
@@ -32,6 +35,7 @@
 //! | `/robot/path` | `foxglove.PosesInFrame` | the path driven so far (poses at least [`RecordOptions::path_resolution`] apart, plus the latest), every [`RecordOptions::path_period`] and at the end |
 //! | `/grid` | `foxglove.Grid` | the certainty grid as one `UINT8` field `cv`, every [`RecordOptions::grid_period`], and whenever it changed but at most every [`RecordOptions::grid_min_period`], and the final grid at the end |
 //! | `/sonar` | `foxglove.LaserScan` | the rotating sonar: one scan per reading; the ring and ideal sensors: one scan per firing, over the whole ring (see below) |
+//! | `/sonar/cone` | `foxglove.SceneUpdate` | the beam's cone as a triangle fan in the `sonar` frame, out to the echo (or the no-echo range; dimmer without an echo): one per reading of the rotating sonar, one entity with every sonar's cone per firing of a ring or the ideal sensor |
 //! | `/forces` | `foxglove.SceneUpdate` | arrows for the repulsive (red), attractive (green) and resultant (blue) forces at the robot, every [`RecordOptions::forces_period`] (default 0.25 s) and at the last sample |
 //! | `/world` | `foxglove.SceneUpdate` | the whole scene: obstacles, the target, the robot's footprint; at the start, and every `path_period` while an obstacle moves |
 //! | `/vfh` | `foxglove.LaserScan` | only with `navigator.method = "vfh+"`: VFH+'s masked polar histogram around the robot every [`vff_core::sim::HISTOGRAM_PERIOD`] (0.25 s): `frame_id = "world"`, `pose` = the robot's position with no rotation, ray `k` = sector `k` (world direction `k * sector_width`), range 1 m for a blocked sector, 2 m for an open one, 3 m for the chosen direction's sector; `intensities` = the primary histogram (`CV^2` units) |
@@ -68,10 +72,8 @@
 //! - **Forces** are in the VFF's force units; an arrow is `|F| * force_scale` metres long
 //!   (default scale: the attractive force `Fct` draws 0.5 m). The entity's metadata carries
 //!   the components (`repulsive_x`, ..., `resultant_y`) as decimal strings.
-//! - **Numbers**: `/robot/pose` and `/tf` carry full `f64` precision (shortest round-trip
-//!   decimals), so a pose read back equals the trajectory sample; everything else is only
-//!   drawn and is rounded to 1e-6 (micrometres, microradians), which keeps messages short
-//!   and cheap to write. The force components in `/forces` metadata are exact.
+//! - **Numbers** are full `f64` everywhere (protobuf doubles): a pose read back equals the
+//!   trajectory sample. The force components in `/forces` metadata are decimal strings.
 //! - **World**: circles are cylinders 0.3 m tall, boxes cubes, segments line strips,
 //!   polylines line strips or loops, polygons line loops (outline); moving obstacles are
 //!   orange and placed where they are at the message's time; the target is a green sphere
@@ -121,12 +123,10 @@ use vff_core::sim::Observer;
 
 /// Building the messages and writing them with the mcap writer (`encode.rs`).
 mod encode;
-/// The hand-written JSON text of the messages (`json.rs`).
-mod json;
+/// The messages' parts as Foxglove's protobuf types, and the topics' schemas (`proto.rs`).
+mod proto;
 /// The [`Recorder`] and its public API (`recorder.rs`).
 mod recorder;
-/// The JSON Schema documents of the schemas (`schema.rs`).
-mod schema;
 /// Reading a log back (`summary.rs`).
 mod summary;
 /// The recorder's writer thread (`writer.rs`).
@@ -150,6 +150,10 @@ pub const VFH_RANGES: [f64; 3] = [1.0, 2.0, 3.0];
 
 /// Topic of the sonar readings (`foxglove.LaserScan`).
 pub const TOPIC_SONAR: &str = "/sonar";
+/// Topic of the sonar's beam cones (`foxglove.SceneUpdate`): at each reading of the rotating
+/// sonar its cone, and at each firing of a ring or the ideal sensor every sonar's cone, in
+/// the `sonar` frame, out to the echo (or the no-echo range).
+pub const TOPIC_SONAR_CONE: &str = "/sonar/cone";
 /// Topic of the force arrows (`foxglove.SceneUpdate`).
 pub const TOPIC_FORCES: &str = "/forces";
 /// Topic of the obstacles, the target and the robot's footprint (`foxglove.SceneUpdate`).
@@ -158,27 +162,28 @@ pub const TOPIC_WORLD: &str = "/world";
 pub const TOPIC_EVENTS: &str = "/events";
 
 /// Every topic of a log with its schema name, in channel order.
-pub const TOPICS: [(&str, &str); 8] = [
+pub const TOPICS: [(&str, &str); 9] = [
     (TOPIC_TF, "foxglove.FrameTransform"),
     (TOPIC_POSE, "foxglove.PoseInFrame"),
     (TOPIC_PATH, "foxglove.PosesInFrame"),
     (TOPIC_GRID, "foxglove.Grid"),
     (TOPIC_SONAR, "foxglove.LaserScan"),
+    (TOPIC_SONAR_CONE, "foxglove.SceneUpdate"),
     (TOPIC_FORCES, "foxglove.SceneUpdate"),
     (TOPIC_WORLD, "foxglove.SceneUpdate"),
     (TOPIC_EVENTS, "foxglove.Log"),
 ];
 
 /// Schema encoding of every channel.
-pub const SCHEMA_ENCODING: &str = "jsonschema";
+pub const SCHEMA_ENCODING: &str = "protobuf";
 /// Message encoding of every channel.
-pub const MESSAGE_ENCODING: &str = "json";
+pub const MESSAGE_ENCODING: &str = "protobuf";
 /// Name of the metadata record describing the run.
 pub const METADATA_NAME: &str = "vff";
 /// Metadata key of the scenario text.
 pub const METADATA_SCENARIO: &str = "scenario";
 /// Value of the metadata key `log_format`: bumped when the layout of a log changes.
-pub const LOG_FORMAT: &str = "vff-run-log/1";
+pub const LOG_FORMAT: &str = "vff-run-log/2";
 /// The fixed frame.
 pub const FRAME_WORLD: &str = "world";
 /// The robot's frame (x ahead, y to the left).
@@ -209,6 +214,9 @@ const TIME_SLACK: f64 = 1e-9;
 const COLOR_STATIC: [f64; 4] = [0.55, 0.55, 0.6, 0.9];
 const COLOR_MOVING: [f64; 4] = [1.0, 0.55, 0.1, 0.9];
 const COLOR_TARGET: [f64; 4] = [0.1, 0.8, 0.2, 0.6];
+/// The sonar's cone with an echo, and without one.
+const COLOR_CONE: [f64; 4] = [1.0, 0.85, 0.2, 0.35];
+const COLOR_CONE_NO_ECHO: [f64; 4] = [0.6, 0.6, 0.6, 0.15];
 const COLOR_ROBOT: [f64; 4] = [0.2, 0.4, 1.0, 0.8];
 const COLOR_REPULSIVE: [f64; 4] = [0.9, 0.15, 0.15, 1.0];
 const COLOR_ATTRACTIVE: [f64; 4] = [0.1, 0.75, 0.2, 1.0];
@@ -241,6 +249,8 @@ pub enum RecordError {
     Param(ParamError),
     /// The bytes are not an MCAP file (wrong magic).
     NotMcap,
+    /// A message could not be encoded (protobuf); what the encoder said.
+    Encode(String),
 }
 
 impl fmt::Display for RecordError {
@@ -255,6 +265,7 @@ impl fmt::Display for RecordError {
             },
             RecordError::Param(e) => write!(f, "{e}"),
             RecordError::NotMcap => write!(f, "not an MCAP file (the magic bytes are missing)"),
+            RecordError::Encode(e) => write!(f, "a run log message could not be encoded: {e}"),
         }
     }
 }
@@ -265,7 +276,7 @@ impl core::error::Error for RecordError {
             RecordError::Create { source, .. } => Some(source),
             RecordError::Write(e) => Some(e),
             RecordError::Param(e) => Some(e),
-            RecordError::NotMcap => None,
+            RecordError::NotMcap | RecordError::Encode(_) => None,
         }
     }
 }
@@ -528,7 +539,6 @@ impl From<Severity> for LogLevel {
 
 #[cfg(test)]
 mod tests {
-    use super::json::BASE64;
     use super::*;
     use alloc::vec;
     use serde_json::Value;
@@ -615,7 +625,59 @@ mod tests {
         pub(super) json: Value,
     }
 
-    /// Every message, read back with the mcap crate's own reader and decoded as JSON.
+    /// A protobuf message of Foxglove's schema `schema` as the JSON its fields make
+    /// (foxglove's serde: snake_case fields, times `{sec, nsec}`, bytes base64), with the
+    /// enums as their integers, as Foxglove's JSON schemas write them.
+    pub(super) fn decode(schema: &str, data: &[u8]) -> Value {
+        use foxglove::messages::{
+            FrameTransform, Grid, LaserScan, Log, PoseInFrame, PosesInFrame, SceneUpdate,
+        };
+        fn json<M: prost::Message + Default + serde::Serialize>(data: &[u8]) -> Value {
+            serde_json::to_value(M::decode(data).unwrap()).unwrap()
+        }
+        fn numbers(v: &mut Value) {
+            use foxglove::messages::{line_primitive, log, packed_element_field};
+            match v {
+                Value::Object(map) => {
+                    for (k, x) in map.iter_mut() {
+                        if let Value::String(name) = x {
+                            let n = match k.as_str() {
+                                "level" => log::Level::from_str_name(name).map(|l| l as i32),
+                                "type" => line_primitive::Type::from_str_name(name)
+                                    .map(|t| t as i32)
+                                    .or_else(|| {
+                                        packed_element_field::NumericType::from_str_name(name)
+                                            .map(|t| t as i32)
+                                    }),
+                                _ => None,
+                            };
+                            if let Some(n) = n {
+                                *x = Value::from(n);
+                            }
+                        } else {
+                            numbers(x);
+                        }
+                    }
+                }
+                Value::Array(a) => a.iter_mut().for_each(numbers),
+                _ => {}
+            }
+        }
+        let mut v = match schema {
+            "foxglove.FrameTransform" => json::<FrameTransform>(data),
+            "foxglove.PoseInFrame" => json::<PoseInFrame>(data),
+            "foxglove.PosesInFrame" => json::<PosesInFrame>(data),
+            "foxglove.Grid" => json::<Grid>(data),
+            "foxglove.LaserScan" => json::<LaserScan>(data),
+            "foxglove.SceneUpdate" => json::<SceneUpdate>(data),
+            "foxglove.Log" => json::<Log>(data),
+            other => panic!("no decoder for {other}"),
+        };
+        numbers(&mut v);
+        v
+    }
+
+    /// Every message, read back with the mcap crate's own reader and decoded from protobuf.
     pub(super) fn messages(bytes: &[u8]) -> Vec<Msg> {
         mcap::MessageStream::new(bytes)
             .unwrap()
@@ -628,7 +690,7 @@ mod tests {
                     schema_encoding: schema.encoding.clone(),
                     encoding: m.channel.message_encoding.clone(),
                     log_time: m.log_time,
-                    json: serde_json::from_slice(&m.data).unwrap(),
+                    json: decode(&schema.name, &m.data),
                 }
             })
             .collect()
@@ -652,6 +714,8 @@ mod tests {
     }
 
     pub(super) fn decode_base64(text: &str) -> Vec<u8> {
+        const BASE64: &[u8; 64] =
+            b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
         let value = |c: u8| BASE64.iter().position(|&b| b == c).unwrap() as u32;
         let bytes = text.as_bytes();
         assert_eq!(bytes.len() % 4, 0);
@@ -676,8 +740,8 @@ mod tests {
             assert!(!mine.is_empty(), "{topic} has no messages");
             for m in mine {
                 assert_eq!(m.schema, schema, "{topic}");
-                assert_eq!(m.schema_encoding, "jsonschema", "{topic}");
-                assert_eq!(m.encoding, "json", "{topic}");
+                assert_eq!(m.schema_encoding, "protobuf", "{topic}");
+                assert_eq!(m.encoding, "protobuf", "{topic}");
             }
         }
     }
@@ -699,7 +763,7 @@ mod tests {
         let s = summarize(bytes).unwrap();
         assert!(s.complete);
         assert_eq!(s.message_count as usize, msgs.len());
-        assert_eq!(s.topics.len(), 8);
+        assert_eq!(s.topics.len(), TOPICS.len());
         for t in &s.topics {
             assert_eq!(
                 t.message_count as usize,
@@ -711,7 +775,7 @@ mod tests {
             assert_eq!(t.schema_name, expected);
             assert_eq!(
                 (t.schema_encoding.as_str(), t.message_encoding.as_str()),
-                ("jsonschema", "json")
+                ("protobuf", "protobuf")
             );
         }
         let end = result.samples.last().unwrap().t;
@@ -773,7 +837,7 @@ mod tests {
             }
             if s.message_count > 0 {
                 nonempty += 1;
-                assert_eq!(s.topics.len(), 8);
+                assert_eq!(s.topics.len(), TOPICS.len());
                 assert!(s.metadata(METADATA_NAME).is_some());
             }
         }

@@ -1,28 +1,47 @@
-//! The writers of the `Encoder`: one message of one topic each, written by hand as JSON
-//! into the encoder's reused buffer and handed to the mcap writer.
+//! The writers of the `Encoder`: one message of one topic each, built as Foxglove's
+//! protobuf type, encoded into the encoder's reused buffer and handed to the mcap writer.
 
 use alloc::format;
+use alloc::string::ToString;
+use alloc::vec::Vec;
 use std::io::{Seek, Write};
 
+use foxglove::Encode;
+use foxglove::messages::{
+    CubePrimitive, CylinderPrimitive, FrameTransform, Grid, KeyValuePair, LaserScan,
+    PackedElementField, Point3, PoseInFrame, PosesInFrame, SceneEntity, SceneUpdate,
+    SpherePrimitive, TriangleListPrimitive, Vector2,
+};
 use mcap::records::MessageHeader;
 
-use vff_core::math::{Pose2, Vec2, angle_diff, atan2, norm, wrap_angle};
+use vff_core::math::{Pose2, Vec2, angle_diff, atan2, norm, sin_cos, wrap_angle};
 use vff_core::sim::{ReadingRecord, SensorKind};
 use vff_core::vff::Forces;
 use vff_core::world::{Geometry, Obstacle};
 
-use super::super::json::{
-    PushStr, arrow, base64, color, empty_lists, entity_head, fix, int, line, list, num, pose,
-    quat_yaw, string, time, vec3,
-};
+use super::super::proto::{arrow, color, entity, line, pose, quat_yaw, time, vec3};
 use super::super::{
-    COLOR_ATTRACTIVE, COLOR_MOVING, COLOR_REPULSIVE, COLOR_RESULTANT, COLOR_ROBOT, COLOR_STATIC,
-    COLOR_TARGET, FRAME_ROBOT, FRAME_WORLD, IDEAL_FAN_WIDTH, OBSTACLE_HEIGHT, PATH_TURN_RESOLUTION,
-    ROBOT_HEIGHT, RecordError, no_echo_range,
+    COLOR_ATTRACTIVE, COLOR_CONE, COLOR_CONE_NO_ECHO, COLOR_MOVING, COLOR_REPULSIVE,
+    COLOR_RESULTANT, COLOR_ROBOT, COLOR_STATIC, COLOR_TARGET, FRAME_ROBOT, FRAME_SONAR,
+    FRAME_WORLD, IDEAL_FAN_WIDTH, LINE_Z, OBSTACLE_HEIGHT, PATH_TURN_RESOLUTION, ROBOT_HEIGHT,
+    RecordError, no_echo_range,
 };
 use super::{Encoder, GridFrame, fresh_intensity, nanos};
 
 impl<W: Write + Seek> Encoder<W> {
+    /// Encode `msg` into the reused buffer and write it on `channel_id` at `log_time` ns.
+    pub(super) fn emit_msg<M: Encode>(&mut self, channel_id: u16, log_time: u64, msg: &M) {
+        let mut buf = core::mem::take(&mut self.buf);
+        buf.clear();
+        match msg.encode(&mut buf) {
+            Ok(()) => self.emit(channel_id, log_time, &buf),
+            Err(e) => {
+                let _ = self.error.get_or_insert(RecordError::Encode(e.to_string()));
+            }
+        }
+        self.buf = buf;
+    }
+
     pub(super) fn emit(&mut self, channel_id: u16, log_time: u64, data: &[u8]) {
         if self.error.is_some() {
             return;
@@ -71,34 +90,24 @@ impl<W: Write + Seek> Encoder<W> {
 
     pub(super) fn write_tf(&mut self, t: f64, parent: &str, child: &str, p: Pose2) {
         let ns = nanos(t);
-        let mut s = core::mem::take(&mut self.buf);
-        s.clear();
-        s.push_str("{\"timestamp\":");
-        time(&mut s, ns);
-        s.push_str(",\"parent_frame_id\":");
-        string(&mut s, parent);
-        s.push_str(",\"child_frame_id\":");
-        string(&mut s, child);
-        s.push_str(",\"translation\":");
-        vec3(&mut s, num, p.x, p.y, 0.0);
-        s.push_str(",\"rotation\":");
-        quat_yaw(&mut s, num, p.theta);
-        s.push(b'}');
-        self.emit(self.ch.tf, ns, &s);
-        self.buf = s;
+        let msg = FrameTransform {
+            timestamp: Some(time(ns)),
+            parent_frame_id: parent.into(),
+            child_frame_id: child.into(),
+            translation: Some(vec3(p.x, p.y, 0.0)),
+            rotation: Some(quat_yaw(p.theta)),
+        };
+        self.emit_msg(self.ch.tf, ns, &msg);
     }
 
     pub(super) fn write_pose(&mut self, t: f64, p: Pose2) {
         let ns = nanos(t);
-        let mut s = core::mem::take(&mut self.buf);
-        s.clear();
-        s.push_str("{\"timestamp\":");
-        time(&mut s, ns);
-        s.push_str(",\"frame_id\":\"world\",\"pose\":");
-        pose(&mut s, num, p.x, p.y, 0.0, p.theta);
-        s.push(b'}');
-        self.emit(self.ch.pose, ns, &s);
-        self.buf = s;
+        let msg = PoseInFrame {
+            timestamp: Some(time(ns)),
+            frame_id: FRAME_WORLD.into(),
+            pose: Some(pose(p.x, p.y, 0.0, p.theta)),
+        };
+        self.emit_msg(self.ch.pose, ns, &msg);
         self.pose_written = Some(t);
     }
 
@@ -117,56 +126,50 @@ impl<W: Write + Seek> Encoder<W> {
 
     pub(super) fn write_path(&mut self, t: f64) {
         let ns = nanos(t);
-        let mut s = core::mem::take(&mut self.buf);
-        s.clear();
-        s.push_str("{\"timestamp\":");
-        time(&mut s, ns);
-        s.push_str(",\"frame_id\":\"world\",\"poses\":[");
-        for (i, p) in self.path.iter().enumerate() {
-            if i > 0 {
-                s.push(b',');
-            }
-            pose(&mut s, fix, p.x, p.y, 0.0, p.theta);
-        }
+        let mut poses: Vec<_> = self
+            .path
+            .iter()
+            .map(|p| pose(p.x, p.y, 0.0, p.theta))
+            .collect();
         if let Some(last) = self.last_sample {
             let lp = Pose2::new(last.x, last.y, last.theta);
             if self.path.last() != Some(&lp) {
-                if !self.path.is_empty() {
-                    s.push(b',');
-                }
-                pose(&mut s, fix, lp.x, lp.y, 0.0, lp.theta);
+                poses.push(pose(lp.x, lp.y, 0.0, lp.theta));
             }
         }
-        s.push_str("]}");
-        self.emit(self.ch.path, ns, &s);
-        self.buf = s;
+        let msg = PosesInFrame {
+            timestamp: Some(time(ns)),
+            frame_id: FRAME_WORLD.into(),
+            poses,
+        };
+        self.emit_msg(self.ch.path, ns, &msg);
         self.path_written = Some(t);
     }
 
     pub(super) fn write_grid(&mut self, g: &GridFrame) {
+        use foxglove::messages::packed_element_field::NumericType;
         let meta = g.meta;
         let ns = nanos(g.t);
-        let mut s = core::mem::take(&mut self.buf);
-        s.clear();
-        s.push_str("{\"timestamp\":");
-        time(&mut s, ns);
-        s.push_str(",\"frame_id\":\"world\",\"pose\":");
-        pose(&mut s, num, meta.origin.x, meta.origin.y, 0.0, 0.0);
-        s.push_str(",\"column_count\":");
-        int(&mut s, meta.width as u64);
-        s.push_str(",\"cell_size\":{\"x\":");
-        num(&mut s, meta.cell_size);
-        s.push_str(",\"y\":");
-        num(&mut s, meta.cell_size);
-        s.push_str("},\"row_stride\":");
-        int(&mut s, meta.width as u64);
-        s.push_str(
-            ",\"cell_stride\":1,\"fields\":[{\"name\":\"cv\",\"offset\":0,\"type\":1}],\"data\":\"",
-        );
-        base64(&mut s, &g.cells);
-        s.push_str("\"}");
-        self.emit(self.ch.grid, ns, &s);
-        self.buf = s;
+        let width = u32::try_from(meta.width).unwrap_or(u32::MAX);
+        let msg = Grid {
+            timestamp: Some(time(ns)),
+            frame_id: FRAME_WORLD.into(),
+            pose: Some(pose(meta.origin.x, meta.origin.y, 0.0, 0.0)),
+            column_count: width,
+            cell_size: Some(Vector2 {
+                x: meta.cell_size,
+                y: meta.cell_size,
+            }),
+            row_stride: width,
+            cell_stride: 1,
+            fields: alloc::vec![PackedElementField {
+                name: "cv".into(),
+                offset: 0,
+                r#type: NumericType::Uint8 as i32,
+            }],
+            data: g.cells.clone().into(),
+        };
+        self.emit_msg(self.ch.grid, ns, &msg);
     }
 
     /// One `LaserScan` at time `t`: a fan across the beam from `origin` along the world
@@ -185,33 +188,16 @@ impl<W: Write + Seek> Encoder<W> {
             _ => (self.opts.sonar_fan_rays, self.scene.beam_width),
         };
         let range = range.unwrap_or(no_echo_range(self.scene.max_range));
-        let mut s = core::mem::take(&mut self.buf);
-        s.clear();
-        s.push_str("{\"timestamp\":");
-        time(&mut s, ns);
-        s.push_str(",\"frame_id\":\"world\",\"pose\":");
-        pose(&mut s, fix, origin.x, origin.y, 0.0, bearing);
-        s.push_str(",\"start_angle\":");
-        fix(&mut s, -0.5 * width);
-        s.push_str(",\"end_angle\":");
-        fix(&mut s, 0.5 * width);
-        s.push_str(",\"ranges\":[");
-        for i in 0..rays {
-            if i > 0 {
-                s.push(b',');
-            }
-            fix(&mut s, range);
-        }
-        s.push_str("],\"intensities\":[");
-        for i in 0..rays {
-            if i > 0 {
-                s.push(b',');
-            }
-            fix(&mut s, intensity);
-        }
-        s.push_str("]}");
-        self.emit(self.ch.sonar, ns, &s);
-        self.buf = s;
+        let msg = LaserScan {
+            timestamp: Some(time(ns)),
+            frame_id: FRAME_WORLD.into(),
+            pose: Some(pose(origin.x, origin.y, 0.0, bearing)),
+            start_angle: -0.5 * width,
+            end_angle: 0.5 * width,
+            ranges: alloc::vec![range; rays],
+            intensities: alloc::vec![intensity; rays],
+        };
+        self.emit_msg(self.ch.sonar, ns, &msg);
     }
 
     /// The readings collected in [`Self::batch`] as one scan over the ring; if they do not
@@ -279,207 +265,203 @@ impl<W: Write + Seek> Encoder<W> {
         if whole {
             let ns = nanos(first.t);
             let p = first.pose;
-            let mut s = core::mem::take(&mut self.buf);
-            s.clear();
-            s.push_str("{\"timestamp\":");
-            time(&mut s, ns);
-            s.push_str(",\"frame_id\":\"world\",\"pose\":");
-            pose(&mut s, fix, p.x, p.y, 0.0, p.theta);
-            s.push_str(",\"start_angle\":0,\"end_angle\":");
-            fix(&mut s, step * (n - 1) as f64);
-            s.push_str(",\"ranges\":[");
-            for (i, &(range, _)) in rays.iter().enumerate() {
-                if i > 0 {
-                    s.push(b',');
-                }
-                fix(&mut s, range);
-            }
-            s.push_str("],\"intensities\":[");
-            for (i, &(_, intensity)) in rays.iter().enumerate() {
-                if i > 0 {
-                    s.push(b',');
-                }
-                s.push(if intensity > 0.0 { b'1' } else { b'0' });
-            }
-            s.push_str("]}");
-            self.emit(self.ch.sonar, ns, &s);
-            self.buf = s;
+            let msg = LaserScan {
+                timestamp: Some(time(ns)),
+                frame_id: FRAME_WORLD.into(),
+                pose: Some(pose(p.x, p.y, 0.0, p.theta)),
+                start_angle: 0.0,
+                end_angle: step * (n - 1) as f64,
+                ranges: rays.iter().map(|&(r, _)| r).collect(),
+                intensities: rays
+                    .iter()
+                    .map(|&(_, i)| if i > 0.0 { 1.0 } else { 0.0 })
+                    .collect(),
+            };
+            self.emit_msg(self.ch.sonar, ns, &msg);
+            let cones: Vec<(f64, Option<f64>)> = batch.iter().map(|r| (r.angle, r.range)).collect();
+            self.write_cones(first.t, &cones);
         }
         self.ring = rays;
         whole
     }
 
+    /// `/sonar/cone`: the cones of the sonars at `angle` (rad, in the `sonar` frame) with
+    /// their echo `range` (`None`: none), each a triangle fan from the sensor out to the echo.
+    pub(super) fn write_cones(&mut self, t: f64, cones: &[(f64, Option<f64>)]) {
+        /// Triangles per cone.
+        const FAN: usize = 8;
+        let ns = nanos(t);
+        let half = match self.scene.sensor {
+            SensorKind::Ideal { .. } => 0.5 * IDEAL_FAN_WIDTH,
+            _ => 0.5 * self.scene.beam_width,
+        };
+        let no_echo = no_echo_range(self.scene.max_range);
+        let mut fan = TriangleListPrimitive {
+            pose: Some(pose(0.0, 0.0, LINE_Z, 0.0)),
+            ..TriangleListPrimitive::default()
+        };
+        let point = |a: f64, r: f64| {
+            let (s, c) = sin_cos(a);
+            Point3 {
+                x: r * c,
+                y: r * s,
+                z: 0.0,
+            }
+        };
+        for &(angle, range) in cones {
+            let (r, c) = match range {
+                Some(r) => (r, COLOR_CONE),
+                None => (no_echo, COLOR_CONE_NO_ECHO),
+            };
+            for k in 0..FAN {
+                let a0 = angle - half + 2.0 * half * k as f64 / FAN as f64;
+                let a1 = angle - half + 2.0 * half * (k + 1) as f64 / FAN as f64;
+                fan.points.push(point(0.0, 0.0));
+                fan.points.push(point(a0, r));
+                fan.points.push(point(a1, r));
+                for _ in 0..3 {
+                    fan.colors.push(color(c));
+                }
+            }
+        }
+        let mut e = entity(ns, FRAME_SONAR, "cone".into(), false);
+        e.triangles.push(fan);
+        let msg = SceneUpdate {
+            deletions: Vec::new(),
+            entities: alloc::vec![e],
+        };
+        self.emit_msg(self.ch.cone, ns, &msg);
+    }
+
     pub(super) fn write_forces(&mut self, t: f64, p: Pose2, f: Forces) {
         self.forces_written = Some(t);
         let ns = nanos(t);
-        let mut s = core::mem::take(&mut self.buf);
-        s.clear();
-        s.push_str("{\"deletions\":[],\"entities\":[");
-        entity_head(&mut s, ns, FRAME_WORLD, "forces", false);
-        s.push_str("\"metadata\":[");
-        let parts = [
+        let mut e = entity(ns, FRAME_WORLD, "forces".into(), false);
+        for (name, v) in [
             ("repulsive", f.repulsive),
             ("attractive", f.attractive),
             ("resultant", f.resultant),
-        ];
-        for (i, (name, v)) in parts.iter().enumerate() {
-            if i > 0 {
-                s.push(b',');
-            }
-            for (j, (axis, c)) in [("x", v.x), ("y", v.y)].into_iter().enumerate() {
-                if j > 0 {
-                    s.push(b',');
-                }
-                let _ = write!(s, "{{\"key\":\"{name}_{axis}\",\"value\":\"");
-                num(&mut s, c);
-                s.push_str("\"}");
+        ] {
+            for (axis, c) in [("x", v.x), ("y", v.y)] {
+                e.metadata.push(KeyValuePair {
+                    key: format!("{name}_{axis}"),
+                    value: c.to_string(),
+                });
             }
         }
-        s.push_str("],\"arrows\":[");
-        let mut first = true;
-        for (v, color) in [
+        for (v, c) in [
             (f.repulsive, COLOR_REPULSIVE),
             (f.attractive, COLOR_ATTRACTIVE),
             (f.resultant, COLOR_RESULTANT),
         ] {
             let length = norm(v) * self.force_scale;
-            if !(length.is_finite() && length > 1e-6) {
-                continue;
+            if length.is_finite() && length > 1e-6 {
+                e.arrows.push(arrow(p.x, p.y, atan2(v.y, v.x), length, c));
             }
-            if !first {
-                s.push(b',');
-            }
-            first = false;
-            arrow(&mut s, p.x, p.y, atan2(v.y, v.x), length, color);
         }
-        s.push_str("],");
-        empty_lists(&mut s, &["cubes", "spheres", "cylinders", "lines"]);
-        s.push_str(",\"triangles\":[],\"texts\":[],\"models\":[]}]}");
-        self.emit(self.ch.forces, ns, &s);
-        self.buf = s;
+        let msg = SceneUpdate {
+            deletions: Vec::new(),
+            entities: alloc::vec![e],
+        };
+        self.emit_msg(self.ch.forces, ns, &msg);
     }
 
     pub(super) fn write_world(&mut self, t: f64) {
         let ns = nanos(t);
-        let mut s = core::mem::take(&mut self.buf);
-        s.clear();
-        s.push_str("{\"deletions\":[],\"entities\":[");
-        for (i, o) in self.scene.obstacles.iter().enumerate() {
-            obstacle_entity(&mut s, ns, t, i, o);
-            s.push(b',');
-        }
+        let mut entities: Vec<SceneEntity> = self
+            .scene
+            .obstacles
+            .iter()
+            .enumerate()
+            .map(|(i, o)| obstacle_entity(ns, t, i, o))
+            .collect();
         // The target.
-        entity_head(&mut s, ns, FRAME_WORLD, "target", false);
-        s.push_str("\"metadata\":[],\"arrows\":[],\"cubes\":[],\"spheres\":[{\"pose\":");
+        let mut target = entity(ns, FRAME_WORLD, "target".into(), false);
         let tg = self.scene.target;
         let d = 2.0 * self.scene.goal_tolerance;
-        pose(&mut s, fix, tg.x, tg.y, 0.5 * d, 0.0);
-        s.push_str(",\"size\":");
-        vec3(&mut s, fix, d, d, d);
-        s.push_str(",\"color\":");
-        color(&mut s, COLOR_TARGET);
-        s.push_str(
-            "}],\"cylinders\":[],\"lines\":[],\"triangles\":[],\"texts\":[],\"models\":[]},",
-        );
+        target.spheres.push(SpherePrimitive {
+            pose: Some(pose(tg.x, tg.y, 0.5 * d, 0.0)),
+            size: Some(vec3(d, d, d)),
+            color: Some(color(COLOR_TARGET)),
+        });
+        entities.push(target);
         // The robot's footprint, following the robot frame.
-        entity_head(&mut s, ns, FRAME_ROBOT, "robot", true);
-        s.push_str("\"metadata\":[],\"arrows\":[");
+        let mut robot = entity(ns, FRAME_ROBOT, "robot".into(), true);
         let r = self.scene.robot_radius;
-        arrow(&mut s, 0.0, 0.0, 0.0, 1.5 * r, COLOR_ROBOT);
-        s.push_str("],\"cubes\":[],\"spheres\":[],\"cylinders\":[{\"pose\":");
-        pose(&mut s, fix, 0.0, 0.0, 0.5 * ROBOT_HEIGHT, 0.0);
-        s.push_str(",\"size\":");
-        vec3(&mut s, fix, 2.0 * r, 2.0 * r, ROBOT_HEIGHT);
-        s.push_str(",\"bottom_scale\":1,\"top_scale\":1,\"color\":");
-        color(&mut s, COLOR_ROBOT);
-        s.push_str("}],\"lines\":[],\"triangles\":[],\"texts\":[],\"models\":[]}]}");
-        self.emit(self.ch.world, ns, &s);
-        self.buf = s;
+        robot
+            .arrows
+            .push(arrow(0.0, 0.0, 0.0, 1.5 * r, COLOR_ROBOT));
+        robot.cylinders.push(CylinderPrimitive {
+            pose: Some(pose(0.0, 0.0, 0.5 * ROBOT_HEIGHT, 0.0)),
+            size: Some(vec3(2.0 * r, 2.0 * r, ROBOT_HEIGHT)),
+            bottom_scale: 1.0,
+            top_scale: 1.0,
+            color: Some(color(COLOR_ROBOT)),
+        });
+        entities.push(robot);
+        let msg = SceneUpdate {
+            deletions: Vec::new(),
+            entities,
+        };
+        self.emit_msg(self.ch.world, ns, &msg);
         self.world_written = t;
     }
 }
 
 /// One obstacle as a `SceneEntity` placed as at time `t`.
-fn obstacle_entity(s: &mut Vec<u8>, ns: u64, t: f64, index: usize, o: &Obstacle) {
+fn obstacle_entity(ns: u64, t: f64, index: usize, o: &Obstacle) -> SceneEntity {
     let moving = !o.motion().is_static();
     let c = if moving { COLOR_MOVING } else { COLOR_STATIC };
     let d = o.pose_at(t).position();
-    let id = format!("obstacle/{index}");
-    entity_head(s, ns, FRAME_WORLD, &id, false);
-    s.push_str("\"metadata\":[{\"key\":\"name\",\"value\":");
-    string(s, o.name());
-    s.push_str("},{\"key\":\"moving\",\"value\":");
-    s.push_str(if moving { "\"true\"" } else { "\"false\"" });
-    s.push_str("}],\"arrows\":[],\"cubes\":[");
-    let shapes = o.shapes();
-    list(s, shapes, |s, sh| match sh.geometry() {
-        Geometry::Rectangle {
-            center,
-            half_extents,
-            rotation,
-        } => {
-            s.push_str("{\"pose\":");
-            pose(
-                s,
-                fix,
-                center.x + d.x,
-                center.y + d.y,
-                0.5 * OBSTACLE_HEIGHT,
-                *rotation,
-            );
-            s.push_str(",\"size\":");
-            vec3(
-                s,
-                fix,
-                2.0 * half_extents.x,
-                2.0 * half_extents.y,
-                OBSTACLE_HEIGHT,
-            );
-            s.push_str(",\"color\":");
-            color(s, c);
-            s.push(b'}');
-            true
-        }
-        _ => false,
+    let mut e = entity(ns, FRAME_WORLD, format!("obstacle/{index}"), false);
+    e.metadata.push(KeyValuePair {
+        key: "name".into(),
+        value: o.name().into(),
     });
-    s.push_str("],\"spheres\":[],\"cylinders\":[");
-    list(s, shapes, |s, sh| match sh.geometry() {
-        Geometry::Circle { center, radius } => {
-            s.push_str("{\"pose\":");
-            pose(
-                s,
-                fix,
-                center.x + d.x,
-                center.y + d.y,
-                0.5 * OBSTACLE_HEIGHT,
-                0.0,
-            );
-            s.push_str(",\"size\":");
-            vec3(s, fix, 2.0 * radius, 2.0 * radius, OBSTACLE_HEIGHT);
-            s.push_str(",\"bottom_scale\":1,\"top_scale\":1,\"color\":");
-            color(s, c);
-            s.push(b'}');
-            true
-        }
-        _ => false,
+    e.metadata.push(KeyValuePair {
+        key: "moving".into(),
+        value: if moving { "true" } else { "false" }.into(),
     });
-    s.push_str("],\"lines\":[");
-    list(s, shapes, |s, sh| match sh.geometry() {
-        Geometry::Segment { a, b } => {
-            line(s, 0, d, &[*a, *b], c);
-            true
+    for sh in o.shapes() {
+        match sh.geometry() {
+            Geometry::Rectangle {
+                center,
+                half_extents,
+                rotation,
+            } => e.cubes.push(CubePrimitive {
+                pose: Some(pose(
+                    center.x + d.x,
+                    center.y + d.y,
+                    0.5 * OBSTACLE_HEIGHT,
+                    *rotation,
+                )),
+                size: Some(vec3(
+                    2.0 * half_extents.x,
+                    2.0 * half_extents.y,
+                    OBSTACLE_HEIGHT,
+                )),
+                color: Some(color(c)),
+            }),
+            Geometry::Circle { center, radius } => e.cylinders.push(CylinderPrimitive {
+                pose: Some(pose(
+                    center.x + d.x,
+                    center.y + d.y,
+                    0.5 * OBSTACLE_HEIGHT,
+                    0.0,
+                )),
+                size: Some(vec3(2.0 * radius, 2.0 * radius, OBSTACLE_HEIGHT)),
+                bottom_scale: 1.0,
+                top_scale: 1.0,
+                color: Some(color(c)),
+            }),
+            Geometry::Segment { a, b } => e.lines.push(line(false, d, &[*a, *b], c)),
+            Geometry::Polyline { points, closed } => e.lines.push(line(*closed, d, points, c)),
+            Geometry::ConvexPolygon { points } | Geometry::Polygon { points } => {
+                e.lines.push(line(true, d, points, c));
+            }
         }
-        Geometry::Polyline { points, closed } => {
-            line(s, if *closed { 1 } else { 0 }, d, points, c);
-            true
-        }
-        Geometry::ConvexPolygon { points } | Geometry::Polygon { points } => {
-            line(s, 1, d, points, c);
-            true
-        }
-        _ => false,
-    });
-    s.push_str("],\"triangles\":[],\"texts\":[],\"models\":[]}");
+    }
+    e
 }
 
 #[cfg(test)]
@@ -592,6 +574,55 @@ mod tests {
                     None => assert_eq!(f(&ranges[k]), no_echo_range(6.0)),
                 }
             }
+        }
+    }
+
+    #[test]
+    fn sonar_cones_are_triangle_fans_out_to_each_echo_in_the_sonar_frame() {
+        use crate::record::TOPIC_SONAR_CONE;
+        // The ideal sensor: one entity per firing, 12 cones of 8 triangles.
+        let (result, _, msgs) = ideal_log();
+        let cones: Vec<_> = on(msgs, TOPIC_SONAR_CONE).collect();
+        assert_eq!(cones.len() * 12, result.readings.len());
+        for (m, firing) in cones.iter().zip(result.readings.chunks(12)) {
+            let e = &m.json["entities"][0];
+            assert_eq!(
+                (e["frame_id"].as_str(), e["id"].as_str()),
+                (Some("sonar"), Some("cone"))
+            );
+            let points = e["triangles"][0]["points"].as_array().unwrap();
+            assert_eq!(points.len(), 12 * 8 * 3);
+            for (k, r) in firing.iter().enumerate() {
+                let fan = &points[k * 24..(k + 1) * 24];
+                let reach = r.range.unwrap_or(no_echo_range(6.0));
+                for tri in fan.chunks(3) {
+                    assert_eq!((f(&tri[0]["x"]), f(&tri[0]["y"])), (0.0, 0.0));
+                    for p in &tri[1..] {
+                        let d = f(&p["x"]).hypot(f(&p["y"]));
+                        assert!((d - reach).abs() < 1e-9, "{d} vs {reach}");
+                        let a = atan2(f(&p["y"]), f(&p["x"]));
+                        assert!(angle_diff(a, r.angle).abs() <= 1.0f64.to_radians() + 1e-9);
+                    }
+                }
+            }
+        }
+        // The rotating sonar: a cone per reading, at the turret's angle (0 in its frame),
+        // as wide as the beam.
+        let s = setup(post(), SensorKind::Rotating);
+        let (result, bytes) = record(&s, RecordOptions::default());
+        let msgs = messages(&bytes);
+        let cones: Vec<_> = on(&msgs, TOPIC_SONAR_CONE).collect();
+        assert_eq!(cones.len(), result.readings.len());
+        let half = 0.5 * s.sonar.beam_width;
+        for (m, r) in cones.iter().zip(&result.readings) {
+            assert_eq!(m.log_time, nanos(r.t));
+            let points = m.json["entities"][0]["triangles"][0]["points"]
+                .as_array()
+                .unwrap();
+            assert_eq!(points.len(), 8 * 3);
+            let a_first = atan2(f(&points[1]["y"]), f(&points[1]["x"]));
+            let a_last = atan2(f(&points[23]["y"]), f(&points[23]["x"]));
+            assert!((a_first + half).abs() < 1e-9 && (a_last - half).abs() < 1e-9);
         }
     }
 
