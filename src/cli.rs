@@ -15,6 +15,7 @@ use vff_core::metrics::{Outcome, Sample};
 use vff_core::navigator::Navigator;
 use vff_core::scenario::{BUILTIN_GROUPS, Scenario, builtin, builtin_group, builtin_names};
 use vff_core::sim::{Observer, ReadingRecord, SimError, run as simulate};
+use vff_io::record::live::{DEFAULT_ADDR, Discard, LiveView, Pace};
 use vff_io::record::{RecordError, RecordOptions, Recorder, summarize};
 
 pub mod bench;
@@ -102,6 +103,12 @@ Run logs (MCAP, for Foxglove; see `vff inspect`): --record FILE records a single
 records to DIR/run.mcap unless --no-record. The log holds the scenario with the --set
 overrides applied. A log that cannot be created fails before the run (exit 3).
 
+Live view: --live streams the run to the Foxglove app while it runs (in Foxglove: Open
+connection > Foxglove WebSocket > ws://127.0.0.1:8765), paced to simulated time (--speed 1,
+real time, by default; --speed 4 or --speed max go faster); --wait holds the run until a
+client subscribes. The server listens on 127.0.0.1 (this machine) unless another address is
+given (--live=0.0.0.0:8765 lets other machines watch).
+
 --json prints one JSON object per run and line: scenario, source, outcome, outcome_time,
 outcome_position ([x, y] for collided/stuck, else null), metrics (by name, NaN as null),
 stats (nfev, naccept, nreject), samples, readings, files.
@@ -113,6 +120,7 @@ Examples:
   vff run                                  the built-in paper-fig2b into ./out
   vff run --builtin u-trap --json
   vff run my.toml --set controller.k1=5 --set sim.mode=continuous --out results
+  vff run --builtin corridor --live --wait  watch it in Foxglove
 
 Exit codes:
   0  every run reached its target
@@ -156,6 +164,32 @@ pub struct RunArgs {
     /// `--out`/run.mcap).
     #[arg(long)]
     pub no_record: bool,
+    /// Stream the run live to the Foxglove app (open a connection to ws://ADDR). ADDR is
+    /// HOST:PORT, default 127.0.0.1:8765: this machine only. Any other address (e.g.
+    /// 0.0.0.0:8765) lets other machines watch, so it must be given explicitly. One
+    /// scenario only; write --live=ADDR, or put --live after the scenario files.
+    #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = DEFAULT_ADDR)]
+    pub live: Option<String>,
+    /// With --live: simulated seconds per second of wall clock (default 1: real time), or
+    /// `max` for as fast as the simulator goes.
+    #[arg(long, value_name = "X|max", requires = "live", value_parser = parse_speed)]
+    pub speed: Option<Pace>,
+    /// With --live: wait until a Foxglove client subscribes before the run starts.
+    #[arg(long, requires = "live")]
+    pub wait: bool,
+}
+
+/// `--speed`: a positive number or `max`.
+fn parse_speed(s: &str) -> Result<Pace, String> {
+    if s == "max" {
+        return Ok(Pace::Max);
+    }
+    match s.parse::<f64>() {
+        Ok(x) if x.is_finite() && x > 0.0 => Ok(Pace::Speed(x)),
+        _ => Err(format!(
+            "`{s}`: expected a speed > 0 (1 = real time) or `max`"
+        )),
+    }
 }
 
 /// Arguments of `vff inspect`.
@@ -381,6 +415,40 @@ fn cmd_run(args: &RunArgs) -> Exit {
         (None, false) if main_job && !args.no_record => LogPlan::File(args.out.join(DEFAULT_LOG)),
         (None, false) => LogPlan::None,
     };
+    let live = match &args.live {
+        Some(_) if inputs.len() > 1 => {
+            return report(&CliError::Usage(format!(
+                "--live streams one run, but {} scenarios were given",
+                inputs.len()
+            )));
+        }
+        Some(addr) => match LiveView::start(addr) {
+            Ok(view) => Some(view),
+            Err(e) => {
+                let hint = if Path::new(addr).exists() {
+                    " (a file: put --live after the scenario files, or write --live=ADDR)"
+                } else {
+                    ""
+                };
+                return report(&CliError::Usage(format!("{e}{hint}")));
+            }
+        },
+        None => None,
+    };
+    if let Some(view) = &live {
+        if !args.quiet {
+            eprintln!(
+                "vff: live view on {}: in Foxglove, Open connection > Foxglove WebSocket",
+                view.url()
+            );
+        }
+        if args.wait {
+            if !args.quiet {
+                eprintln!("vff: waiting for a client to subscribe (--wait)");
+            }
+            let _ = view.wait_for_subscriber(None);
+        }
+    }
     let mut progress = Progress::new(inputs.len(), Progress::stderr_enabled(args.quiet));
     let mut used_names: HashMap<String, usize> = HashMap::new();
     let mut worst = Exit::Success;
@@ -414,7 +482,9 @@ fn cmd_run(args: &RunArgs) -> Exit {
             LogPlan::File(p) => Some(p.clone()),
             LogPlan::All => Some(args.out.join(format!("{stem}.mcap"))),
         };
-        let result = run_one(&loaded, &stem, args, log.as_deref(), &mut progress);
+        let pace = args.speed.unwrap_or(Pace::Speed(1.0));
+        let live = live.as_ref().map(|v| v.handle(pace));
+        let result = run_one(&loaded, &stem, args, log.as_deref(), live, &mut progress);
         progress.clear();
         match result {
             Ok(run) => {
@@ -489,7 +559,8 @@ struct RunReport {
 /// The progress line and, when recording, the recorder, as one observer of a run.
 struct RunObserver<'a> {
     progress: &'a mut Progress,
-    recorder: Option<&'a mut Recorder<BufWriter<File>>>,
+    /// The log's recorder, to a file, or only for the live view.
+    recorder: Option<&'a mut dyn Observer>,
 }
 
 impl Observer for RunObserver<'_> {
@@ -539,6 +610,7 @@ fn start_log(
     loaded: &Loaded,
     path: &Path,
     protected: &HashSet<PathBuf>,
+    live: Option<vff_io::record::live::Live>,
 ) -> Result<Recorder<BufWriter<File>>, CliError> {
     if let Ok(canon) = fs::canonicalize(path)
         && protected.contains(&canon)
@@ -549,6 +621,7 @@ fn start_log(
     }
     let options = RecordOptions {
         scenario_toml: Some(scenario_text(loaded)?),
+        live,
         ..RecordOptions::default()
     };
     Recorder::create(path, &loaded.setup, options).map_err(|e| log_error(path, e))
@@ -576,16 +649,31 @@ fn run_one(
     stem: &str,
     args: &RunArgs,
     log: Option<&Path>,
+    live: Option<vff_io::record::live::Live>,
     progress: &mut Progress,
 ) -> Result<RunReport, CliError> {
     let protected = protected_paths(&loaded.inputs);
-    let mut recorder = match log {
-        Some(path) => Some(start_log(loaded, path, &protected)?),
-        None => None,
+    let (mut recorder, mut watched) = match (log, live) {
+        (Some(path), live) => (Some(start_log(loaded, path, &protected, live)?), None),
+        // Watched live without a log file: a recorder that keeps nothing.
+        (None, Some(live)) => {
+            let options = RecordOptions {
+                live: Some(live),
+                ..RecordOptions::default()
+            };
+            let r = Recorder::new(Discard::default(), &loaded.setup, options)
+                .map_err(|e| CliError::Usage(format!("{}: live view: {e}", loaded.name)))?;
+            (None, Some(r))
+        }
+        (None, None) => (None, None),
     };
     let mut observer = RunObserver {
         progress,
-        recorder: recorder.as_mut(),
+        recorder: match (recorder.as_mut(), watched.as_mut()) {
+            (Some(r), _) => Some(r as &mut dyn Observer),
+            (None, Some(w)) => Some(w as &mut dyn Observer),
+            (None, None) => None,
+        },
     };
     let result = simulate(&loaded.setup, &mut observer).map_err(|e| match e {
         SimError::Ode(_) | SimError::Cancelled { .. } => CliError::Sim {
@@ -604,6 +692,10 @@ fn run_one(
             .map(|e| log_error(path, e)),
         _ => None,
     };
+    if let Some(w) = watched.take() {
+        // Everything queued goes to the viewer before the run's report.
+        let _ = w.finish();
+    }
     let result = match result {
         Ok(result) => result,
         Err(e) => {

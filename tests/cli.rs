@@ -317,6 +317,70 @@ fn record_all_writes_one_log_per_run() {
 }
 
 #[test]
+fn a_live_run_streams_on_the_given_port_and_still_writes_its_files() {
+    let dir = tempfile::tempdir().unwrap();
+    // Port 0: the system picks a free one; --speed max: no pacing.
+    let o = vff(
+        dir.path(),
+        &[
+            "run",
+            "--builtin",
+            "paper-fig2b",
+            "--record",
+            "fig.mcap",
+            "--live=127.0.0.1:0",
+            "--speed",
+            "max",
+        ],
+    );
+    assert_eq!(code(&o), 0, "{}", stderr(&o));
+    let err = stderr(&o);
+    assert!(err.contains("live view on ws://127.0.0.1:"), "{err}");
+    assert!(dir.path().join("fig.mcap").exists());
+    assert!(dir.path().join("out/paper-fig2b.csv").exists());
+    // Only watched: no log file.
+    let o = vff(
+        dir.path(),
+        &[
+            "run",
+            "--builtin",
+            "u-trap",
+            "--live=127.0.0.1:0",
+            "--speed=max",
+            "--quiet",
+        ],
+    );
+    assert!(matches!(code(&o), 0 | 1), "{}", stderr(&o));
+    assert!(!dir.path().join("out/u-trap.mcap").exists());
+}
+
+#[test]
+fn live_view_mistakes_are_usage_errors_that_say_what_is_wrong() {
+    let dir = tempfile::tempdir().unwrap();
+    let _ = write(dir.path(), "a.toml", "[target]\nposition = [1, 0]\n");
+    for (args, says) in [
+        (vec!["run", "--live=localhost", "a.toml"], "`localhost`"),
+        (
+            vec!["run", "--live", "a.toml"],
+            "put --live after the scenario files",
+        ),
+        (
+            vec!["run", "a.toml", "--live=127.0.0.1:0", "--speed", "0"],
+            "expected a speed > 0",
+        ),
+        (vec!["run", "a.toml", "--speed", "2"], "--live"),
+        (
+            vec!["run", "--builtin", "quadrants", "--live=127.0.0.1:0"],
+            "--live streams one run",
+        ),
+    ] {
+        let o = vff(dir.path(), &args);
+        assert_eq!(code(&o), 2, "{args:?}: {}", stderr(&o));
+        assert!(stderr(&o).contains(says), "{args:?}: {}", stderr(&o));
+    }
+}
+
+#[test]
 fn inspect_reads_a_log_of_the_earlier_json_recorder_and_says_so() {
     let dir = tempfile::tempdir().unwrap();
     let fixture = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/json-log-v1.mcap");

@@ -499,3 +499,17 @@ def test_record_into_a_missing_folder_is_a_record_error(
         vff.run(fig2b, record=str(path))
     assert e.value.path == str(path)
     assert str(path) in str(e.value)
+
+
+def test_a_live_run_is_the_same_run_and_bad_live_options_are_named(fig2b: vff.Scenario) -> None:
+    # Port 0: the system picks a free port; "max": no pacing.
+    res = vff.run(fig2b, live="127.0.0.1:0", speed="max")
+    assert same_run(res, vff.run(fig2b)), "watching must not change the run"
+    with pytest.raises(vff.VffError, match="localhost"):
+        vff.run(fig2b, live="localhost")
+    with pytest.raises(ValueError, match="live"):
+        vff.run(fig2b, speed=2.0)
+    with pytest.raises(ValueError, match="speed"):
+        vff.run(fig2b, live="127.0.0.1:0", speed=0.0)
+    with pytest.raises(ValueError, match="speed"):
+        vff.run(fig2b, live="127.0.0.1:0", speed="fast")

@@ -224,8 +224,16 @@ class RunResult:
     def to_pandas(self) -> pd.DataFrame:
         """The trajectory: ``t, x, y, theta, v, omega, clearance``."""
 
-def run(sc: Scenario, *, record: str | os.PathLike[str] | None = None) -> RunResult:
-    """Run ``sc``; with ``record``, write its MCAP log to that path."""
+def run(
+    sc: Scenario,
+    *,
+    record: str | os.PathLike[str] | None = None,
+    live: str | None = None,
+    speed: float | Literal["max"] | None = None,
+) -> RunResult:
+    """Run ``sc``; with ``record``, write its MCAP log to that path; with ``live``
+    (``"HOST:PORT"``, e.g. ``"127.0.0.1:8765"``), stream it to the Foxglove app while it runs,
+    ``speed`` times real time (default 1; ``"max"``: unpaced)."""
 
 def run_many(scenarios: Iterable[Scenario], *, threads: int | None = None) -> list[RunResult]:
     """Run all ``scenarios`` on Rust threads (None: one per core); input order kept."""

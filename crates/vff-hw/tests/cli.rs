@@ -459,3 +459,29 @@ fn a_scenario_with_a_map_runs_its_map_resolved_from_the_scenario_file() {
         "{err}"
     );
 }
+
+#[test]
+fn a_simulated_run_watched_live_is_held_to_real_time() {
+    let example = concat!(env!("CARGO_MANIFEST_DIR"), "/robot.example.toml");
+    let t = std::time::Instant::now();
+    let (code, _, err) = run(&[
+        "--config",
+        example,
+        "--sim",
+        "post",
+        "--live=127.0.0.1:0",
+        "--t-max",
+        "1.5",
+    ]);
+    let wall = t.elapsed().as_secs_f64();
+    assert!(err.contains("live view on ws://127.0.0.1:"), "{err}");
+    assert_ne!(code, 2, "{err}");
+    // 1.5 s simulated, watched: at least about that long on the wall clock.
+    assert!(wall >= 1.3, "{wall} s");
+    let (code, _, err) = run(&["--config", example, "--sim", "post", "--live=localhost"]);
+    assert_eq!(code, 2, "{err}");
+    assert!(
+        err.contains("--live") && err.contains("`localhost`"),
+        "{err}"
+    );
+}

@@ -25,6 +25,7 @@ use vff_core::sim::{
     NoObserver, Observer, ReadingRecord, RunResult, Setup, SimError, run as sim_run,
 };
 use vff_io::pool::CancelObserver;
+use vff_io::record::live::{Discard, LiveView, Pace};
 use vff_io::record::{RecordOptions, Recorder};
 
 use crate::errors::{VffError, guard, panic_message, record_error, sim_error};
@@ -105,26 +106,54 @@ fn failure_error(py: Python<'_>, scenario: &PyScenario, f: &Failure) -> PyErr {
 }
 
 /// Run the scenario `sc` to its outcome; with `record` (a path), write the run's MCAP log
-/// there. The GIL is released while it runs; Ctrl-C raises KeyboardInterrupt.
+/// there; with `live` (`HOST:PORT`), stream it to the Foxglove app while it runs, paced to
+/// `speed` times real time (`"max"`: unpaced). The GIL is released while it runs; Ctrl-C
+/// raises KeyboardInterrupt.
 #[pyfunction]
-#[pyo3(signature = (sc, *, record = None))]
+#[pyo3(signature = (sc, *, record = None, live = None, speed = None))]
 pub fn run(
     py: Python<'_>,
     sc: &Bound<'_, PyAny>,
     record: Option<PathBuf>,
+    live: Option<String>,
+    speed: Option<&Bound<'_, PyAny>>,
 ) -> PyResult<PyRunResult> {
     guard(|| {
         let sc = expect_scenario(sc, "run")?;
         let scenario = sc.get();
         let setup = &scenario.setup;
-        let (result, interrupted) = match &record {
-            None => py.detach(|| {
+        let pace = parse_speed(speed, live.is_some())?;
+        // The server lives until the run's messages have gone out (it stops when dropped).
+        let view = match &live {
+            Some(addr) => {
+                Some(LiveView::start(addr).map_err(|e| VffError::new_err(e.to_string()))?)
+            }
+            None => None,
+        };
+        let handle = view.as_ref().map(|v| v.handle(pace));
+        let (result, interrupted) = match (&record, handle) {
+            (None, None) => py.detach(|| {
                 let mut inner = NoObserver;
                 let mut obs = SignalCheck::new(&mut inner);
                 let r = run_caught(setup, &mut obs);
                 (r, obs.interrupted)
             }),
-            Some(path) => {
+            (None, Some(handle)) => {
+                let options = RecordOptions {
+                    live: Some(handle),
+                    ..RecordOptions::default()
+                };
+                let mut recorder = Recorder::new(Discard::default(), setup, options)
+                    .map_err(|e| VffError::new_err(format!("live view: {e}")))?;
+                let (r, interrupted) = py.detach(|| {
+                    let mut obs = SignalCheck::new(&mut recorder);
+                    let r = run_caught(setup, &mut obs);
+                    (r, obs.interrupted)
+                });
+                let _ = recorder.finish();
+                (r, interrupted)
+            }
+            (Some(path), handle) => {
                 let options = RecordOptions {
                     scenario_toml: Some(
                         scenario
@@ -132,6 +161,7 @@ pub fn run(
                             .to_toml_string()
                             .map_err(|e| crate::errors::scenario_error(py, &e))?,
                     ),
+                    live: handle,
                     ..RecordOptions::default()
                 };
                 let mut recorder = Recorder::create(path, setup, options)
@@ -149,6 +179,7 @@ pub fn run(
                 (r, interrupted)
             }
         };
+        drop(view);
         if let Some(e) = interrupted {
             return Err(e);
         }
@@ -358,4 +389,34 @@ pub fn _bench_run(py: Python<'_>, sc: &Bound<'_, PyAny>, n: usize) -> PyResult<f
 #[pyfunction]
 pub fn list_scenarios() -> Vec<&'static str> {
     vff_core::scenario::builtin_names().collect()
+}
+
+/// `speed`: a number > 0 (times real time) or `"max"`; only with `live`.
+fn parse_speed(speed: Option<&Bound<'_, PyAny>>, live: bool) -> PyResult<Pace> {
+    let Some(speed) = speed else {
+        return Ok(Pace::Speed(1.0));
+    };
+    if !live {
+        return Err(PyValueError::new_err(
+            "speed paces a live view: give live=\"127.0.0.1:8765\" too",
+        ));
+    }
+    if let Ok(text) = speed.extract::<String>() {
+        return if text == "max" {
+            Ok(Pace::Max)
+        } else {
+            Err(PyValueError::new_err(format!(
+                "speed = {text:?}: expected a number > 0 or \"max\""
+            )))
+        };
+    }
+    match speed.extract::<f64>() {
+        Ok(x) if x.is_finite() && x > 0.0 => Ok(Pace::Speed(x)),
+        _ => Err(PyValueError::new_err(format!(
+            "speed = {}: expected a number > 0 or \"max\"",
+            speed
+                .repr()
+                .map_or_else(|_| "?".to_owned(), |r| r.to_string())
+        ))),
+    }
 }

@@ -25,6 +25,7 @@ use vff_hw::robot::{
 use vff_hw::sim::{RigConfig, SimRig, build_robot};
 use vff_hw::stepper::Stepper as _;
 use vff_io::record::RecordOptions;
+use vff_io::record::live::{DEFAULT_ADDR, Discard, LiveView, Pace};
 
 const HELP: &str = "\
 vff-robot: drive the VFF robot (one SRF-08 on a stepper turret, a stepper differential
@@ -34,7 +35,7 @@ emulated stepper pins) in a simulated world, on a simulated clock faster than re
 
 USAGE:
     vff-robot --config ROBOT.toml [--sim WORLD] [--target X,Y] [--record RUN.mcap]
-              [--state FILE [--placed]] [--rt-priority N] [--report-jitter]
+              [--live[=ADDR]] [--state FILE [--placed]] [--rt-priority N] [--report-jitter]
               [--t-max SECONDS] [--verbose | --quiet]
 
 OPTIONS:
@@ -53,6 +54,13 @@ OPTIONS:
                       pose; /sonar, /grid, /forces, /robot/path, /world) and /events with the
                       sensor faults, errors and the stop reason. The file is created before
                       anything moves (exit code 3 if it cannot be) and flushed every 5 s.
+    --live[=ADDR]     Stream the run live to the Foxglove app over its WebSocket protocol (in
+                      Foxglove: Open connection > Foxglove WebSocket > ws://ADDR), the same
+                      topics as --record. ADDR is HOST:PORT, default 127.0.0.1:8765 (this
+                      machine only); to watch from another machine give its address, e.g.
+                      --live=0.0.0.0:8765 (anyone who can reach the robot then sees the run).
+                      Sending never waits: a viewer that falls behind loses the oldest
+                      messages. With --sim the run is held to real time while watched.
     --state FILE      The run-state file (the systemd unit gives /var/lib/vff-robot/state).
                       It says `running` while the robot may move and `stopped` (with the
                       turret's position) once a run has ended with its motors released. A
@@ -126,6 +134,7 @@ struct Args {
     sim: Option<String>,
     target: Option<Vec2>,
     record: Option<PathBuf>,
+    live: Option<String>,
     t_max: Option<f64>,
     state: Option<PathBuf>,
     placed: bool,
@@ -170,6 +179,7 @@ fn parse_args() -> Result<Option<Args>, Fail> {
             "--config" => args.config = Some(PathBuf::from(value("--config")?)),
             "--sim" => args.sim = Some(value("--sim")?),
             "--record" => args.record = Some(PathBuf::from(value("--record")?)),
+            "--live" => args.live = Some(inline.clone().unwrap_or_else(|| DEFAULT_ADDR.to_owned())),
             "--state" => args.state = Some(PathBuf::from(value("--state")?)),
             "--placed" => args.placed = true,
             "--report-jitter" => args.report_jitter = true,
@@ -346,17 +356,79 @@ fn main() -> ExitCode {
 /// The log of `--record`.
 type LogRecorder = RunRecorder<BufWriter<File>>;
 
-/// Create the log of `--record` before anything moves.
-fn create_recorder(
-    path: &Path,
+/// The live view of `--live` and, without `--record`, the recorder that feeds it.
+struct Watch {
+    view: LiveView,
+    recorder: Option<RunRecorder<Discard>>,
+}
+
+/// Start the live view of `--live` (before anything moves), paced as `pace` says.
+fn start_live(args: &Args) -> Result<Option<LiveView>, Fail> {
+    let Some(addr) = &args.live else {
+        return Ok(None);
+    };
+    let view = LiveView::start(addr).map_err(|e| Fail(exit::USAGE, format!("--live: {e}")))?;
+    if !args.quiet {
+        eprintln!(
+            "vff-robot: live view on {}: in Foxglove, Open connection > Foxglove WebSocket",
+            view.url()
+        );
+    }
+    Ok(Some(view))
+}
+
+/// The recorders of a run: the log of `--record` (also streaming to the live view, if any),
+/// or, with only `--live`, one that keeps nothing and streams.
+fn create_recorders(
+    args: &Args,
     config: &Config,
     target: Vec2,
     obstacles: Vec<Obstacle>,
     beam_width: f64,
-) -> Result<LogRecorder, Fail> {
+    pace: Pace,
+) -> Result<(Option<LogRecorder>, Option<Watch>), Fail> {
+    let view = start_live(args)?;
+    let live = view.as_ref().map(|v| v.handle(pace));
     let scene = robot_scene(config, target, obstacles, beam_width);
-    RunRecorder::create(path, scene, RecordOptions::default())
-        .map_err(|e| Fail(exit::IO, format!("--record: {e}")))
+    let options = RecordOptions {
+        live,
+        ..RecordOptions::default()
+    };
+    match (&args.record, view) {
+        (Some(path), view) => {
+            let rec = RunRecorder::create(path, scene, options)
+                .map_err(|e| Fail(exit::IO, format!("--record: {e}")))?;
+            Ok((
+                Some(rec),
+                view.map(|view| Watch {
+                    view,
+                    recorder: None,
+                }),
+            ))
+        }
+        (None, Some(view)) => {
+            let rec = RunRecorder::new(Discard::default(), scene, options)
+                .map_err(|e| Fail(exit::USAGE, format!("--live: {e}")))?;
+            Ok((
+                None,
+                Some(Watch {
+                    view,
+                    recorder: Some(rec),
+                }),
+            ))
+        }
+        (None, None) => Ok((None, None)),
+    }
+}
+
+/// Send what the live view's own recorder still holds, then stop the server.
+fn finish_watch(watch: Option<Watch>) {
+    if let Some(w) = watch {
+        if let Some(r) = w.recorder {
+            let _ = r.finish();
+        }
+        w.view.stop();
+    }
 }
 
 /// Finish the log; `Some(message)` if that failed.
@@ -725,16 +797,15 @@ fn run_hardware(args: &Args, config_path: &Path, config: Config) -> Result<u8, F
         config.robot.start.position(),
     )?;
     check_in_grid(&config, config_path, "the target", target)?;
-    let mut rec = match &args.record {
-        Some(path) => Some(create_recorder(
-            path,
-            &config,
-            target,
-            Vec::new(),
-            SonarModel::default().beam_width,
-        )?),
-        None => None,
-    };
+    // The robot's loop runs on the wall clock: the live view is not paced.
+    let (mut rec, mut watch) = create_recorders(
+        args,
+        &config,
+        target,
+        Vec::new(),
+        SonarModel::default().beam_width,
+        Pace::None,
+    )?;
     let signals = install_signals()?;
     let turret_steps = begin_run(args)?;
     let robot = vff_hw::linux::build_robot(&config, target)
@@ -742,9 +813,15 @@ fn run_hardware(args: &Args, config_path: &Path, config: Config) -> Result<u8, F
     let logger = Logger::spawn()?;
     let mut robot = decorate(robot, &signals.shutdown, args, &logger);
     let mut none = NoObserver;
-    let observer: &mut dyn Observer = match rec.as_mut() {
-        Some(r) => r,
-        None => &mut none,
+    let observer: &mut dyn Observer = match (rec.as_mut(), watch.as_mut()) {
+        (Some(r), _) => r,
+        (
+            None,
+            Some(Watch {
+                recorder: Some(w), ..
+            }),
+        ) => w,
+        _ => &mut none,
     };
     if let Some(steps) = turret_steps {
         // The last run ended cleanly; the released turret stayed where it was.
@@ -808,6 +885,7 @@ fn run_hardware(args: &Args, config_path: &Path, config: Config) -> Result<u8, F
         stats.max_lateness * 1e3
     );
     report_jitter(&mut out, jitter.as_ref(), "the robot's clock");
+    finish_watch(watch);
     let code = report_recording(&mut out, args.record.as_deref(), rec, exit_code(&status));
     let _ = out.flush();
     Ok(code)
@@ -838,12 +916,15 @@ fn run_sim(args: &Args, config_path: &Path, mut config: Config, sim: &str) -> Re
             ),
         ));
     }
-    let mut rec = match &args.record {
-        Some(path) => Some(create_recorder(
-            path, &config, target, obstacles, beam_width,
-        )?),
-        None => None,
-    };
+    // The emulation runs faster than real time: watched, it is held to real time.
+    let (mut rec, mut watch) = create_recorders(
+        args,
+        &config,
+        target,
+        obstacles,
+        beam_width,
+        Pace::Speed(1.0),
+    )?;
     let signals = install_signals()?;
     // The emulated turret starts at zero in every run: only the refusal applies.
     let _ = begin_run(args)?;
@@ -852,9 +933,15 @@ fn run_sim(args: &Args, config_path: &Path, mut config: Config, sim: &str) -> Re
     let logger = Logger::spawn()?;
     let mut robot = decorate(robot, &signals.shutdown, args, &logger);
     let mut none = NoObserver;
-    let observer: &mut dyn Observer = match rec.as_mut() {
-        Some(r) => r,
-        None => &mut none,
+    let observer: &mut dyn Observer = match (rec.as_mut(), watch.as_mut()) {
+        (Some(r), _) => r,
+        (
+            None,
+            Some(Watch {
+                recorder: Some(w), ..
+            }),
+        ) => w,
+        _ => &mut none,
     };
 
     let t_max = args.t_max.unwrap_or(SIM_T_MAX);
@@ -969,6 +1056,7 @@ fn run_sim(args: &Args, config_path: &Path, mut config: Config, sim: &str) -> Re
     } else {
         exit_code(&status)
     };
+    finish_watch(watch);
     let code = report_recording(&mut out, args.record.as_deref(), rec, code);
     let _ = out.flush();
     Ok(code)

@@ -54,6 +54,30 @@ struct ChannelIds {
     events: u16,
 }
 
+impl ChannelIds {
+    /// The index in [`TOPICS`] of the topic written on mcap channel `id` ([`TOPICS`]'s
+    /// length for [`TOPIC_VFH`]), for the live view's channel of the same topic.
+    #[cfg(feature = "live")]
+    fn topic_index(&self, id: u16) -> Option<usize> {
+        let ids = [
+            self.tf,
+            self.pose,
+            self.path,
+            self.grid,
+            self.sonar,
+            self.cone,
+            self.forces,
+            self.world,
+            self.events,
+        ];
+        match ids.iter().position(|&c| c == id) {
+            Some(i) => Some(i),
+            None if self.vfh == Some(id) => Some(ids.len()),
+            None => None,
+        }
+    }
+}
+
 #[derive(Debug, Clone, Copy)]
 pub(super) struct GridMeta {
     pub(super) width: usize,
@@ -334,6 +358,10 @@ impl<W: Write + Seek> Encoder<W> {
     /// A trajectory sample, with the turret angle and forces after it and the grid if due.
     fn sample(&mut self, sample: &Sample, turret: f64, forces: Forces, grid: Option<&GridFrame>) {
         let t = sample.t;
+        #[cfg(feature = "live")]
+        if let Some(live) = &self.opts.live {
+            live.time(nanos(t));
+        }
         self.flush_batch();
         self.t_last = self.t_last.max(t);
         let pose = Pose2::new(sample.x, sample.y, sample.theta);

@@ -123,6 +123,9 @@ use vff_core::sim::Observer;
 
 /// Building the messages and writing them with the mcap writer (`encode.rs`).
 mod encode;
+/// The live view: a Foxglove WebSocket server streaming the run (`live.rs`).
+#[cfg(feature = "live")]
+pub mod live;
 /// The messages' parts as Foxglove's protobuf types, and the topics' schemas (`proto.rs`).
 mod proto;
 /// The [`Recorder`] and its public API (`recorder.rs`).
@@ -358,6 +361,10 @@ pub struct RecordOptions {
     /// chunks and does the file I/O. `false` does all of it on the caller's thread, inside
     /// the observer calls. Both write the same bytes.
     pub background: bool,
+    /// Stream every message to a live view as well, and pace the run as it says (see
+    /// [`live`]). Default none.
+    #[cfg(feature = "live")]
+    pub live: Option<live::Live>,
 }
 
 impl Default for RecordOptions {
@@ -376,6 +383,8 @@ impl Default for RecordOptions {
             force_scale: None,
             scenario_toml: None,
             background: true,
+            #[cfg(feature = "live")]
+            live: None,
         }
     }
 }
@@ -413,6 +422,14 @@ impl RecordOptions {
         }
         if let Some(s) = self.force_scale {
             let _ = positive("record.force_scale", s)?;
+        }
+        #[cfg(feature = "live")]
+        if let Some(live::Live {
+            pace: live::Pace::Speed(x),
+            ..
+        }) = &self.live
+        {
+            let _ = positive("record.live.speed", *x)?;
         }
         Ok(())
     }

@@ -51,6 +51,11 @@ struct GridTrack {
 /// falls far behind makes the observer calls wait rather than eat memory.
 pub struct Recorder<W: Write + Seek> {
     sink: Sink<W>,
+    /// How old the first queued item may get before the batch goes to the writer thread, s.
+    batch_age: f64,
+    /// Holds a live-viewed simulation to the wall clock.
+    #[cfg(feature = "live")]
+    pacer: Option<Pacer>,
     grid: GridTrack,
     grid_period: f64,
     grid_min_period: f64,
@@ -111,6 +116,10 @@ pub(super) const BATCH_ITEMS: usize = 256;
 /// ... or once the oldest queued item is this old (simulated or loop time), s, so a robot's
 /// log lags its loop by at most about this much.
 const BATCH_AGE: f64 = 0.5;
+/// ... and while a live view watches, so what it shows lags the run by at most about this
+/// much, s.
+#[cfg(feature = "live")]
+const LIVE_BATCH_AGE: f64 = 0.02;
 /// Batches the writer thread may fall behind before the observer calls wait for it.
 const QUEUE_BATCHES: usize = 16;
 
@@ -125,6 +134,13 @@ impl<W: Write + Seek + Send + 'static> Recorder<W> {
         options: RecordOptions,
     ) -> Result<Self, RecordError> {
         let background = options.background;
+        #[cfg(feature = "live")]
+        let (batch_age, pacer) = match options.live.as_ref().map(|l| l.pace) {
+            Some(pace) => (LIVE_BATCH_AGE, Pacer::new(pace)),
+            None => (BATCH_AGE, None),
+        };
+        #[cfg(not(feature = "live"))]
+        let batch_age = BATCH_AGE;
         let grid_period = options.grid_period;
         let grid_min_period = options.grid_min_period;
         let encoder = Encoder::new(writer, scene.into(), options)?;
@@ -158,6 +174,9 @@ impl<W: Write + Seek + Send + 'static> Recorder<W> {
         };
         Ok(Self {
             sink,
+            batch_age,
+            #[cfg(feature = "live")]
+            pacer,
             grid: GridTrack::default(),
             grid_period,
             grid_min_period,
@@ -301,6 +320,10 @@ impl<W: Write + Seek + Send + 'static> Recorder<W> {
                 grid,
             },
         );
+        #[cfg(feature = "live")]
+        if let Some(p) = &mut self.pacer {
+            p.wait_for(sample.t);
+        }
     }
 
     /// Record one sonar reading with the navigator's state after it.
@@ -367,7 +390,7 @@ impl<W: Write + Seek + Send + 'static> Recorder<W> {
                     b.pending_since = t;
                 }
                 b.pending.push(item);
-                if b.pending.len() >= BATCH_ITEMS || t - b.pending_since >= BATCH_AGE {
+                if b.pending.len() >= BATCH_ITEMS || t - b.pending_since >= self.batch_age {
                     b.send(&mut self.error);
                 }
             }
@@ -696,5 +719,38 @@ mod tests {
         let last = on(&msgs, TOPIC_EVENTS).last().unwrap();
         assert_eq!(last.json["level"], 3);
         assert!(last.json["message"].as_str().unwrap().starts_with("end"));
+    }
+}
+
+/// Holds a simulated run to the wall clock for a live view: simulated time `t` is shown no
+/// earlier than `speed` times the wall-clock time since the first sample.
+#[cfg(feature = "live")]
+#[derive(Debug)]
+struct Pacer {
+    speed: f64,
+    start: Option<(std::time::Instant, f64)>,
+}
+
+#[cfg(feature = "live")]
+impl Pacer {
+    fn new(pace: super::live::Pace) -> Option<Self> {
+        match pace {
+            super::live::Pace::Speed(speed) => Some(Self { speed, start: None }),
+            super::live::Pace::Max | super::live::Pace::None => None,
+        }
+    }
+
+    /// Sleep until the wall clock reaches simulated time `t`.
+    fn wait_for(&mut self, t: f64) {
+        let now = std::time::Instant::now();
+        let (wall0, t0) = *self.start.get_or_insert((now, t));
+        let due = (t - t0) / self.speed;
+        if !(due.is_finite() && due > 0.0) {
+            return;
+        }
+        let target = wall0 + core::time::Duration::from_secs_f64(due.min(1e9));
+        if let Some(left) = target.checked_duration_since(now) {
+            std::thread::sleep(left);
+        }
     }
 }

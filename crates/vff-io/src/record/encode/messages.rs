@@ -56,6 +56,12 @@ impl<W: Write + Seek> Encoder<W> {
             Ok(()) => self.sequence = self.sequence.wrapping_add(1),
             Err(e) => self.error = Some(RecordError::Write(e)),
         }
+        #[cfg(feature = "live")]
+        if let Some(live) = &self.opts.live
+            && let Some(index) = self.ch.topic_index(channel_id)
+        {
+            live.send(index, log_time, data);
+        }
     }
 
     /// The end of every topic: the last firing, the last grid (`grid`, if it changed after
