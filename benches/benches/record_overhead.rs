@@ -3,7 +3,8 @@
 //! to a file, interleaved round by round (plain, recorded, plain, recorded, ...) so the
 //! machine's load changes hit both alike. Prints each side's median wall time, the ratio of
 //! the medians (the budget: at most 1.2), the median of the per-round ratios, the
-//! log's size and messages, and the cost per message: (recorded - plain) / messages.
+//! log's size and messages, and the cost per message: (recorded - plain) / messages. The
+//! recorded run is also timed in its parts: creating the log, the run, finishing the log.
 //!
 //! `cargo bench -p vff-benches --bench record_overhead` (`ROUNDS=N` to change the 15 rounds,
 //! `POSE_PERIOD=S` to write `/robot/pose` every S seconds instead of at every update).
@@ -31,7 +32,11 @@ fn setup() -> (Setup, String) {
 fn median(v: &mut [f64]) -> f64 {
     v.sort_by(f64::total_cmp);
     let n = v.len();
-    if n % 2 == 1 { v[n / 2] } else { 0.5 * (v[n / 2 - 1] + v[n / 2]) }
+    if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    }
 }
 
 fn main() {
@@ -57,24 +62,31 @@ fn main() {
         black_box(run(black_box(&setup), &mut NoObserver).expect("the run succeeds"));
         t.elapsed().as_secs_f64()
     };
+    // The recorded run's wall time, and its parts: creating the log, the run, finishing.
     let recorded_run = || {
         let t = Instant::now();
-        let mut rec =
-            Recorder::create(&path, &setup, options.clone()).expect("the log is created");
+        let mut rec = Recorder::create(&path, &setup, options.clone()).expect("the log is created");
+        let created = t.elapsed().as_secs_f64();
         black_box(run(black_box(&setup), &mut rec).expect("the run succeeds"));
+        let ran = t.elapsed().as_secs_f64();
         rec.finish().expect("the log finishes");
-        t.elapsed().as_secs_f64()
+        let total = t.elapsed().as_secs_f64();
+        (total, [created, ran - created, total - ran])
     };
     // Warm up both (caches, the writer thread pool, the file).
     let _ = plain_run();
     let _ = recorded_run();
     let (mut plain, mut recorded, mut ratios) = (Vec::new(), Vec::new(), Vec::new());
+    let mut parts: [Vec<f64>; 3] = Default::default();
     for _ in 0..rounds {
         let a = plain_run();
-        let b = recorded_run();
+        let (b, part) = recorded_run();
         plain.push(a);
         recorded.push(b);
         ratios.push(b / a);
+        for (all, one) in parts.iter_mut().zip(part) {
+            all.push(one);
+        }
     }
     let bytes = std::fs::read(&path).expect("the log reads");
     let log = summarize(&bytes).expect("the log summarizes");
@@ -88,6 +100,13 @@ fn main() {
     );
     println!("  without a recorder  median {:.2} ms", p * 1e3);
     println!("  recording to a file median {:.2} ms", r * 1e3);
+    let [mut create, mut during, mut finish] = parts;
+    println!(
+        "    of which: creating the log {:.2} ms, the run {:.2} ms, finishing {:.2} ms (medians)",
+        median(&mut create) * 1e3,
+        median(&mut during) * 1e3,
+        median(&mut finish) * 1e3
+    );
     println!(
         "  ratio of the medians {:.3} (budget 1.2); median of the round ratios {:.3}",
         r / p,
