@@ -19,6 +19,13 @@
 //! it only asks the recorder's writer thread for it
 //! ([`Recorder::request_flush`](vff_io::record::Recorder::request_flush)).
 //!
+//! On hardware the loop should not wait for its log either: give the recorder
+//! [`RecordOptions::drop_when_behind`](vff_io::record::RecordOptions::drop_when_behind)
+//! (`vff-robot` does, except in `--sim`, where the loop runs on simulated time and waiting
+//! costs nothing real), and when the writer thread falls behind (a slow SD card), the samples
+//! and readings it has no room for are dropped and counted ([`RunRecorder::dropped`]), and a
+//! warning in `/events` says how many.
+//!
 //! ```no_run
 //! # fn demo(config: &vff_hw::Config, mut robot: vff_hw::sim::SimRobot) -> Result<(), Box<dyn std::error::Error>> {
 //! use vff_io::record::RecordOptions;
@@ -43,7 +50,7 @@ use vff_core::metrics::{Outcome, Sample};
 use vff_core::navigator::Navigator;
 use vff_core::sim::{Observer, ReadingRecord, SensorKind, Severity};
 use vff_core::world::Obstacle;
-use vff_io::record::{LogLevel, RecordError, RecordOptions, RecordScene, Recorder};
+use vff_io::record::{Dropped, LogLevel, RecordError, RecordOptions, RecordScene, Recorder};
 
 use crate::config::{Config, SensorBackend};
 
@@ -177,6 +184,12 @@ impl<W: Write + Seek + Send + 'static> RunRecorder<W> {
     /// Readings recorded (one `/sonar` message each, plus extrapolated re-publications).
     pub fn readings(&self) -> u64 {
         self.readings
+    }
+
+    /// What the log left out because its writer thread had fallen behind (the log's
+    /// `/events` say it too).
+    pub fn dropped(&self) -> Dropped {
+        self.recorder.dropped()
     }
 
     /// Messages written so far.

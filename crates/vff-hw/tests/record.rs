@@ -182,3 +182,88 @@ fn one_observer_watches_the_robot_loop_and_the_simulator_alike() {
     );
     assert!(impatient.outcomes.is_empty());
 }
+
+/// A log in memory whose writes wait while its gate is shut, like a stuck SD card.
+#[derive(Clone, Default)]
+struct Gated {
+    log: std::sync::Arc<std::sync::Mutex<Cursor<Vec<u8>>>>,
+    shut: std::sync::Arc<(std::sync::Mutex<bool>, std::sync::Condvar)>,
+}
+
+impl Gated {
+    fn shut(&self, shut: bool) {
+        *self.shut.0.lock().unwrap() = shut;
+        self.shut.1.notify_all();
+    }
+}
+
+impl std::io::Write for Gated {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        let (lock, cvar) = &*self.shut;
+        let mut shut = lock.lock().unwrap();
+        while *shut {
+            shut = cvar.wait(shut).unwrap();
+        }
+        self.log.lock().unwrap().write(buf)
+    }
+
+    fn flush(&mut self) -> std::io::Result<()> {
+        Ok(())
+    }
+}
+
+impl std::io::Seek for Gated {
+    fn seek(&mut self, pos: std::io::SeekFrom) -> std::io::Result<u64> {
+        self.log.lock().unwrap().seek(pos)
+    }
+}
+
+#[test]
+fn the_robot_loop_goes_on_while_its_log_is_stuck_and_the_log_counts_the_drops() {
+    let c = test_config();
+    let target = Vec2::new(TARGET[0], TARGET[1]);
+    let scene = robot_scene(
+        &c,
+        target,
+        post_world().obstacles().to_vec(),
+        SonarModel::default().beam_width,
+    );
+    let log = Gated::default();
+    let mut rec = RunRecorder::new(
+        log.clone(),
+        scene,
+        RecordOptions {
+            drop_when_behind: true,
+            chunk_size: 1024,
+            compression: Compression::None,
+            ..RecordOptions::default()
+        },
+    )
+    .unwrap()
+    .with_flush_interval(1.0);
+    // Every write waits from here: a loop that waited for its log would stop at the first
+    // chunk (with the flush requests every second of loop time on top).
+    log.shut(true);
+    let rig = SimRig::new(rig_config(&c, post_world())).unwrap();
+    let mut robot = build_robot(&rig, &c, target).unwrap();
+    let status = robot.run_until_observed(60.0, &mut rec).unwrap();
+    assert_eq!(status, Status::Stopped(StopReason::Arrived));
+    let stats = robot.stats();
+    let dropped = rec.dropped();
+    assert!(dropped.samples > 0 && dropped.readings > 0, "{dropped:?}");
+    log.shut(false);
+    let _ = rec.finish().unwrap();
+    let bytes = log.log.lock().unwrap().get_ref().clone();
+    let summary = summarize(&bytes).unwrap();
+    assert!(summary.complete);
+    assert_eq!(
+        summary.topic(TOPIC_POSE).unwrap().message_count + dropped.samples,
+        stats.commands
+    );
+    let text = String::from_utf8_lossy(&bytes);
+    assert!(text.contains("the log writer fell behind"));
+    assert!(
+        text.contains("arrived at the target"),
+        "the stop is never dropped"
+    );
+}

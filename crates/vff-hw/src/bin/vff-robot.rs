@@ -24,8 +24,8 @@ use vff_hw::robot::{
 };
 use vff_hw::sim::{RigConfig, SimRig, build_robot};
 use vff_hw::stepper::Stepper as _;
-use vff_io::record::RecordOptions;
 use vff_io::record::live::{DEFAULT_ADDR, Discard, LiveView, Pace};
+use vff_io::record::{Dropped, RecordOptions};
 
 const HELP: &str = "\
 vff-robot: drive the VFF robot (one SRF-08 on a stepper turret, a stepper differential
@@ -378,7 +378,8 @@ fn start_live(args: &Args) -> Result<Option<LiveView>, Fail> {
 }
 
 /// The recorders of a run: the log of `--record` (also streaming to the live view, if any),
-/// or, with only `--live`, one that keeps nothing and streams.
+/// or, with only `--live`, one that keeps nothing and streams. `pace` is the live view's
+/// (`Pace::None` on hardware, whose recorders drop rather than wait).
 fn create_recorders(
     args: &Args,
     config: &Config,
@@ -392,6 +393,10 @@ fn create_recorders(
     let scene = robot_scene(config, target, obstacles, beam_width);
     let options = RecordOptions {
         live,
+        // Unpaced is the hardware's wall-clock loop: it must never wait for its log, so
+        // what the writer thread has no room for is dropped and counted. The emulation's
+        // loop runs on simulated time and waits for a complete log.
+        drop_when_behind: matches!(pace, Pace::None),
         ..RecordOptions::default()
     };
     match (&args.record, view) {
@@ -431,13 +436,15 @@ fn finish_watch(watch: Option<Watch>) {
     }
 }
 
-/// Finish the log; `Some(message)` if that failed.
-fn finish_recorder(rec: Option<LogRecorder>) -> Option<(String, u32, bool)> {
+/// Finish the log: its error message (empty if none), messages, whether it succeeded, and
+/// what its writer thread dropped.
+fn finish_recorder(rec: Option<LogRecorder>) -> Option<(String, u32, bool, Dropped)> {
     let rec = rec?;
     let count = rec.message_count();
+    let dropped = rec.dropped();
     match rec.finish() {
-        Ok(_) => Some((String::new(), count, true)),
-        Err(e) => Some((e.to_string(), count, false)),
+        Ok(_) => Some((String::new(), count, true, dropped)),
+        Err(e) => Some((e.to_string(), count, false, dropped)),
     }
 }
 
@@ -704,11 +711,23 @@ fn report_recording(
     rec: Option<LogRecorder>,
     code: u8,
 ) -> u8 {
-    let (Some(path), Some((error, count, ok))) = (path, finish_recorder(rec)) else {
+    let (Some(path), Some((error, count, ok, dropped))) = (path, finish_recorder(rec)) else {
         return code;
     };
     if ok {
-        let _ = writeln!(out, "record:         {} ({count} messages)", path.display());
+        let behind = if dropped.is_empty() {
+            String::new()
+        } else {
+            format!(
+                "; the writer fell behind: {} samples, {} readings dropped",
+                dropped.samples, dropped.readings
+            )
+        };
+        let _ = writeln!(
+            out,
+            "record:         {} ({count} messages{behind})",
+            path.display()
+        );
         code
     } else {
         let _ = writeln!(out, "record:         {} FAILED: {error}", path.display());

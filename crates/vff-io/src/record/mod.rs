@@ -137,6 +137,7 @@ mod writer;
 
 pub use recorder::Recorder;
 pub use summary::{LogSummary, TopicSummary, summarize};
+pub use writer::Dropped;
 
 /// Topic of the frame transforms (`foxglove.FrameTransform`).
 pub const TOPIC_TF: &str = "/tf";
@@ -361,6 +362,14 @@ pub struct RecordOptions {
     /// chunks and does the file I/O. `false` does all of it on the caller's thread, inside
     /// the observer calls. Both write the same bytes.
     pub background: bool,
+    /// When the writer thread falls behind (its queue of batches is full), drop the batch's
+    /// samples, readings and histograms and count them, instead of making the observer call
+    /// wait (default `false`: the log is complete, and a simulation waits). Events and the
+    /// outcome are never dropped; the next batch written starts with a warning in `/events`
+    /// that says how many of each were dropped and over which interval, and
+    /// [`Recorder::dropped`] has the totals. The robot's recorder turns this on, so the
+    /// control loop never blocks on its log. Only with [`RecordOptions::background`].
+    pub drop_when_behind: bool,
     /// Stream every message to a live view as well, and pace the run as it says (see
     /// [`live`]). Default none.
     #[cfg(feature = "live")]
@@ -383,6 +392,7 @@ impl Default for RecordOptions {
             force_scale: None,
             scenario_toml: None,
             background: true,
+            drop_when_behind: false,
             #[cfg(feature = "live")]
             live: None,
         }

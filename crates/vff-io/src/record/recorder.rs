@@ -24,7 +24,7 @@ use vff_core::sim::{Observer, ReadingRecord, Severity};
 
 use super::encode::{Encoder, GridFrame, GridMeta, Item};
 use super::writer::{
-    Background, Command, Shared, Sink, copy_error, run_on_worker, serve, writer_gone,
+    Background, Command, Dropped, Shared, Sink, copy_error, run_on_worker, serve, writer_gone,
 };
 use super::{LogLevel, RecordError, RecordOptions, RecordScene, TIME_SLACK};
 
@@ -48,7 +48,9 @@ struct GridTrack {
 /// written on a thread of the recorder's own: an observer call only copies the sample or
 /// reading (and the grid when it is due) into a queue, so recording barely slows the run
 /// or the robot loop, and a slow disk never stalls it. The queue is bounded: a writer that
-/// falls far behind makes the observer calls wait rather than eat memory.
+/// falls far behind makes the observer calls wait rather than eat memory, or, with
+/// [`RecordOptions::drop_when_behind`] (the robot's), drops samples and readings and counts
+/// them ([`Recorder::dropped`], and a warning in `/events`).
 pub struct Recorder<W: Write + Seek> {
     sink: Sink<W>,
     /// How old the first queued item may get before the batch goes to the writer thread, s.
@@ -134,6 +136,7 @@ impl<W: Write + Seek + Send + 'static> Recorder<W> {
         options: RecordOptions,
     ) -> Result<Self, RecordError> {
         let background = options.background;
+        let drop_when_behind = options.drop_when_behind;
         #[cfg(feature = "live")]
         let (batch_age, pacer) = match options.live.as_ref().map(|l| l.pace) {
             Some(pace) => (LIVE_BATCH_AGE, Pacer::new(pace)),
@@ -162,13 +165,7 @@ impl<W: Write + Seek + Send + 'static> Recorder<W> {
                     format!("cannot start the log writer thread: {e}"),
                 )))
             })?;
-            Sink::Thread(Background {
-                tx: Some(tx),
-                done: Some(done),
-                shared,
-                pending: Vec::with_capacity(BATCH_ITEMS),
-                pending_since: 0.0,
-            })
+            Sink::Thread(Background::new(tx, done, shared, drop_when_behind))
         } else {
             Sink::Inline(Box::new(encoder))
         };
@@ -199,6 +196,15 @@ impl<W: Write + Seek + Send + 'static> Recorder<W> {
         }
     }
 
+    /// What was left out of the log so far because the writer thread had fallen behind
+    /// (only with [`RecordOptions::drop_when_behind`]; the log's `/events` say it too).
+    pub fn dropped(&self) -> Dropped {
+        match &self.sink {
+            Sink::Thread(b) => b.dropped,
+            Sink::Inline(_) | Sink::Done => Dropped::default(),
+        }
+    }
+
     /// Messages written so far (with the writer thread: those it has written, not those still
     /// queued).
     pub fn message_count(&self) -> u32 {
@@ -217,7 +223,7 @@ impl<W: Write + Seek + Send + 'static> Recorder<W> {
         match &mut self.sink {
             Sink::Inline(e) => e.flush(),
             Sink::Thread(b) => {
-                b.send(&mut self.error);
+                let _ = b.send(&mut self.error);
                 if let Some(e) = &self.error {
                     return Err(copy_error(e));
                 }
@@ -246,9 +252,7 @@ impl<W: Write + Seek + Send + 'static> Recorder<W> {
             Sink::Inline(e) => {
                 let _ = e.flush();
             }
-            Sink::Thread(b) => {
-                let _ = b.command(Command::Flush(None), &mut self.error);
-            }
+            Sink::Thread(b) => b.request(Command::Flush(None), &mut self.error),
             Sink::Done => {}
         }
     }
@@ -390,8 +394,11 @@ impl<W: Write + Seek + Send + 'static> Recorder<W> {
                     b.pending_since = t;
                 }
                 b.pending.push(item);
-                if b.pending.len() >= BATCH_ITEMS || t - b.pending_since >= self.batch_age {
-                    b.send(&mut self.error);
+                if (b.pending.len() >= BATCH_ITEMS || t - b.pending_since >= self.batch_age)
+                    && b.send(&mut self.error)
+                {
+                    // A grid went with the dropped batch: write the next one at once.
+                    self.grid.written = None;
                 }
             }
             Sink::Done => {}
@@ -459,7 +466,7 @@ impl<W: Write + Seek> Drop for Recorder<W> {
     fn drop(&mut self) {
         if let Sink::Thread(b) = &mut self.sink {
             let mut ignored = None;
-            b.send(&mut ignored);
+            let _ = b.send(&mut ignored);
             drop(b.tx.take());
             if let Some(done) = b.done.take() {
                 let _ = done.recv();

@@ -12,9 +12,9 @@ use std::thread;
 
 use mcap::McapError;
 
-use super::RecordError;
 use super::encode::{Encoder, GridFrame, Item};
 use super::recorder::BATCH_ITEMS;
+use super::{LogLevel, RecordError};
 
 // For the links of the docs.
 #[cfg(doc)]
@@ -40,6 +40,54 @@ pub(super) struct Shared {
     error: Mutex<Option<RecordError>>,
 }
 
+/// What a [`Recorder`] that does not wait for its writer thread
+/// ([`RecordOptions::drop_when_behind`](super::RecordOptions::drop_when_behind)) left out of
+/// its log because the writer thread had fallen behind.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Dropped {
+    /// Trajectory samples (drive commands) not written: their `/robot/pose`, `/tf`,
+    /// `/forces` and any `/grid` that was due with them.
+    pub samples: u64,
+    /// Readings not written (`/sonar` and `/sonar/cone`, fresh and extrapolated).
+    pub readings: u64,
+    /// VFH+ histograms not written (`/vfh`).
+    pub histograms: u64,
+    /// Batches of these that the writer thread's full queue turned away.
+    pub batches: u64,
+}
+
+impl Dropped {
+    /// Whether nothing was dropped.
+    pub fn is_empty(&self) -> bool {
+        self.samples == 0 && self.readings == 0 && self.histograms == 0
+    }
+
+    /// Count `item` as dropped (events and the outcome are never dropped).
+    fn count(&mut self, item: &Item) {
+        match item {
+            Item::Sample { .. } => self.samples += 1,
+            Item::Reading(_) | Item::Extrapolated { .. } => self.readings += 1,
+            Item::Histogram(_) => self.histograms += 1,
+            Item::Log { .. } | Item::Outcome { .. } => {}
+        }
+    }
+
+    fn add(&mut self, other: &Self) {
+        self.samples += other.samples;
+        self.readings += other.readings;
+        self.histograms += other.histograms;
+        self.batches += other.batches;
+    }
+}
+
+/// Drops not yet reported in the log, and the times of the first and last dropped item, s.
+#[derive(Debug, Default)]
+struct Unreported {
+    dropped: Dropped,
+    since: f64,
+    until: f64,
+}
+
 /// The writer thread of a [`Recorder`] and the items not yet sent to it.
 pub(super) struct Background<W> {
     pub(super) tx: Option<mpsc::SyncSender<Command>>,
@@ -49,6 +97,12 @@ pub(super) struct Background<W> {
     pub(super) pending: Vec<Item>,
     /// Time of the first pending item, s.
     pub(super) pending_since: f64,
+    /// Drop batches the writer thread has no room for instead of waiting for it.
+    pub(super) drop_when_behind: bool,
+    /// Everything dropped so far.
+    pub(super) dropped: Dropped,
+    /// Dropped since the last batch the writer thread took.
+    unreported: Unreported,
 }
 
 /// Where a [`Recorder`]'s items go.
@@ -60,24 +114,167 @@ pub(super) enum Sink<W: Write + Seek> {
 }
 
 impl<W> Background<W> {
+    /// The writer thread's side: its command queue, where it reports, and whether a full
+    /// queue drops batches (`drop_when_behind`) or makes the caller wait.
+    pub(super) fn new(
+        tx: mpsc::SyncSender<Command>,
+        done: mpsc::Receiver<Result<W, RecordError>>,
+        shared: Arc<Shared>,
+        drop_when_behind: bool,
+    ) -> Self {
+        Self {
+            tx: Some(tx),
+            done: Some(done),
+            shared,
+            pending: Vec::with_capacity(BATCH_ITEMS),
+            pending_since: 0.0,
+            drop_when_behind,
+            dropped: Dropped::default(),
+            unreported: Unreported::default(),
+        }
+    }
+
     /// Send the pending items to the writer thread; pick up its first error into `error`.
-    pub(super) fn send(&mut self, error: &mut Option<RecordError>) {
+    ///
+    /// When the recorder drops rather than waits and the writer thread's queue is full, the
+    /// batch's samples, readings and histograms are dropped and counted (its events and
+    /// outcome stay pending for the next batch), and `true` says that a grid due with them
+    /// may be lost. The next batch that gets through starts with a warning event that says
+    /// what was dropped.
+    pub(super) fn send(&mut self, error: &mut Option<RecordError>) -> bool {
+        let mut lost = false;
         if !self.pending.is_empty() {
-            let items = core::mem::replace(&mut self.pending, Vec::with_capacity(BATCH_ITEMS));
-            let _ = self.tell(Command::Items(items), error);
+            let mut items = core::mem::replace(&mut self.pending, Vec::with_capacity(BATCH_ITEMS));
+            if self.drop_when_behind {
+                let report = self.report();
+                if let Some(report) = &report {
+                    items.insert(0, report.clone());
+                }
+                match self
+                    .tx
+                    .as_ref()
+                    .map(|tx| tx.try_send(Command::Items(items)))
+                {
+                    Some(Ok(())) => self.unreported = Unreported::default(),
+                    Some(Err(mpsc::TrySendError::Full(Command::Items(mut items)))) => {
+                        if report.is_some() {
+                            let _ = items.remove(0);
+                        }
+                        lost = self.drop_batch(items);
+                    }
+                    // Full with another command cannot be: only items are sent here.
+                    Some(Err(mpsc::TrySendError::Full(_))) => {}
+                    Some(Err(mpsc::TrySendError::Disconnected(_))) | None => {
+                        if error.is_none() {
+                            *error = Some(writer_gone());
+                        }
+                    }
+                }
+            } else {
+                let _ = self.tell(Command::Items(items), error);
+            }
         }
         if error.is_none()
             && let Ok(mut theirs) = self.shared.error.lock()
         {
             *error = theirs.take();
         }
+        lost
     }
 
-    /// Send the pending items, then `command`; whether the writer thread took it (if not,
-    /// `error` says the thread is gone).
+    /// The warning event for what was dropped since the writer thread last took a batch.
+    fn report(&self) -> Option<Item> {
+        let u = &self.unreported;
+        if u.dropped.is_empty() {
+            return None;
+        }
+        let d = u.dropped;
+        let total = self.dropped;
+        let message = alloc::format!(
+            "the log writer fell behind: {} samples, {} readings and {} histograms from {:.3} s \
+             to {:.3} s were not written ({} samples, {} readings, {} histograms dropped so far)",
+            d.samples,
+            d.readings,
+            d.histograms,
+            u.since,
+            u.until,
+            total.samples,
+            total.readings,
+            total.histograms
+        );
+        Some(Item::Log {
+            t: u.until,
+            level: LogLevel::Warning,
+            message,
+        })
+    }
+
+    /// Count `items` as dropped, keeping its events and outcome pending; whether a grid was
+    /// among the dropped.
+    fn drop_batch(&mut self, items: Vec<Item>) -> bool {
+        let mut batch = Dropped {
+            batches: 1,
+            ..Dropped::default()
+        };
+        let mut grid = false;
+        for item in items {
+            let t = match &item {
+                Item::Sample {
+                    sample, grid: g, ..
+                } => {
+                    grid |= g.is_some();
+                    sample.t
+                }
+                Item::Reading(r) => r.t,
+                Item::Extrapolated { t, .. } => *t,
+                Item::Histogram(h) => h.t,
+                Item::Log { .. } | Item::Outcome { .. } => {
+                    self.pending.push(item);
+                    continue;
+                }
+            };
+            if self.unreported.dropped.is_empty() && batch.is_empty() {
+                self.unreported.since = t;
+            }
+            self.unreported.until = t;
+            batch.count(&item);
+        }
+        self.dropped.add(&batch);
+        self.unreported.dropped.add(&batch);
+        grid
+    }
+
+    /// Send the pending items (waiting for room, and with the report of what was dropped, if
+    /// anything was), then `command`; whether the writer thread took it (if not, `error` says
+    /// the thread is gone). For what waits anyway: the end of the run, an awaited flush.
     pub(super) fn command(&mut self, command: Command, error: &mut Option<RecordError>) -> bool {
-        self.send(error);
+        if !self.pending.is_empty() || !self.unreported.dropped.is_empty() {
+            let mut items = core::mem::replace(&mut self.pending, Vec::with_capacity(BATCH_ITEMS));
+            if let Some(report) = self.report() {
+                items.insert(0, report);
+                self.unreported = Unreported::default();
+            }
+            let _ = self.tell(Command::Items(items), error);
+        }
         self.tell(command, error)
+    }
+
+    /// Send the pending items, then `command` if the writer thread has room for it now (a
+    /// recorder that drops rather than waits); otherwise as [`Background::command`].
+    pub(super) fn request(&mut self, command: Command, error: &mut Option<RecordError>) {
+        let _ = self.send(error);
+        if !self.drop_when_behind {
+            let _ = self.tell(command, error);
+            return;
+        }
+        match self.tx.as_ref().map(|tx| tx.try_send(command)) {
+            Some(Ok(())) | Some(Err(mpsc::TrySendError::Full(_))) => {}
+            Some(Err(mpsc::TrySendError::Disconnected(_))) | None => {
+                if error.is_none() {
+                    *error = Some(writer_gone());
+                }
+            }
+        }
     }
 
     /// Send `command` alone; see [`Background::command`].
@@ -222,6 +419,88 @@ mod tests {
         .unwrap();
         moving.world = World::new(vec![walker]).unwrap();
         vec![ideal(), rotating, moving]
+    }
+
+    /// A log in memory whose writes wait while its gate is shut, like a stuck SD card.
+    #[derive(Clone, Default)]
+    struct Gated {
+        log: Arc<Mutex<std::io::Cursor<Vec<u8>>>>,
+        shut: Arc<(Mutex<bool>, std::sync::Condvar)>,
+    }
+
+    impl Gated {
+        fn shut(&self, shut: bool) {
+            *self.shut.0.lock().unwrap() = shut;
+            self.shut.1.notify_all();
+        }
+    }
+
+    impl Write for Gated {
+        fn write(&mut self, buf: &[u8]) -> io::Result<usize> {
+            let (lock, cvar) = &*self.shut;
+            let mut shut = lock.lock().unwrap();
+            while *shut {
+                shut = cvar.wait(shut).unwrap();
+            }
+            self.log.lock().unwrap().write(buf)
+        }
+
+        fn flush(&mut self) -> io::Result<()> {
+            Ok(())
+        }
+    }
+
+    impl Seek for Gated {
+        fn seek(&mut self, pos: io::SeekFrom) -> io::Result<u64> {
+            self.log.lock().unwrap().seek(pos)
+        }
+    }
+
+    #[test]
+    fn a_recorder_that_drops_goes_on_while_its_writer_is_stuck_and_says_what_it_dropped() {
+        use crate::record::tests::{messages, on};
+        use crate::record::{Recorder, TOPIC_EVENTS, TOPIC_POSE, TOPIC_SONAR};
+        use vff_core::sim::run;
+        let s = ideal();
+        let log = Gated::default();
+        let options = RecordOptions {
+            drop_when_behind: true,
+            chunk_size: 1024,
+            ..RecordOptions::default()
+        };
+        let mut rec = Recorder::new(log.clone(), &s, options).unwrap();
+        // From here every write waits: the writer thread sticks at its first chunk, its
+        // queue fills, and a recorder that waited would hold the run there for ever.
+        log.shut(true);
+        let result = run(&s, &mut rec).unwrap();
+        assert_eq!(result.outcome.name(), "reached");
+        let dropped = rec.dropped();
+        assert!(dropped.samples > 0 && dropped.readings > 0, "{dropped:?}");
+        assert!(dropped.batches > 0);
+        log.shut(false);
+        let _ = rec.finish().unwrap();
+        let bytes = log.log.lock().unwrap().get_ref().clone();
+        // The log is complete and well-formed, minus what was dropped.
+        let msgs = messages(&bytes);
+        let poses = on(&msgs, TOPIC_POSE).count() as u64;
+        assert_eq!(poses + dropped.samples, result.samples.len() as u64);
+        assert!(on(&msgs, TOPIC_SONAR).count() > 0);
+        // The warnings add up to the drops, and the outcome is still there.
+        let mut told = (0, 0);
+        for m in on(&msgs, TOPIC_EVENTS) {
+            let text = m.json["message"].as_str().unwrap();
+            if let Some(rest) = text.strip_prefix("the log writer fell behind: ") {
+                assert_eq!(m.json["level"], 3, "{text}");
+                let n: Vec<u64> = rest.split(' ').filter_map(|w| w.parse().ok()).collect();
+                told.0 += n[0];
+                told.1 += n[1];
+            }
+        }
+        assert_eq!(told, (dropped.samples, dropped.readings));
+        assert!(
+            on(&msgs, TOPIC_EVENTS)
+                .any(|m| m.json["message"].as_str().unwrap().starts_with("arrival:")),
+        );
     }
 
     #[test]
