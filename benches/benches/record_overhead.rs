@@ -7,7 +7,8 @@
 //! recorded run is also timed in its parts: creating the log, the run, finishing the log.
 //!
 //! `cargo bench -p vff-benches --bench record_overhead` (`ROUNDS=N` to change the 15 rounds,
-//! `POSE_PERIOD=S` to write `/robot/pose` every S seconds instead of at every update).
+//! `POSE_PERIOD=S` to write `/robot/pose` every S seconds instead of at every update,
+//! `OVERWRITE=1` to overwrite one file in every round instead of writing a new one).
 
 // Benches run on std.
 #![allow(clippy::std_instead_of_core, unused_results)]
@@ -46,7 +47,11 @@ fn main() {
         .unwrap_or(15);
     let (setup, text) = setup();
     let dir = tempfile_dir();
-    let path = dir.join("barn-6.mcap");
+    // Each recorded run writes a new file: overwriting the last one would add the file
+    // system's cost of freeing its blocks (`OVERWRITE=1` measures that way).
+    let overwrite = std::env::var("OVERWRITE").is_ok_and(|v| v == "1");
+    let round = std::cell::Cell::new(0_usize);
+    let path = |i: usize| dir.join(format!("barn-6-{}.mcap", if overwrite { 0 } else { i }));
     // `POSE_PERIOD=0.1` (s) writes /robot/pose at 10 Hz instead of at every control update.
     let pose_period = std::env::var("POSE_PERIOD")
         .ok()
@@ -64,8 +69,10 @@ fn main() {
     };
     // The recorded run's wall time, and its parts: creating the log, the run, finishing.
     let recorded_run = || {
+        let i = round.replace(round.get() + 1);
         let t = Instant::now();
-        let mut rec = Recorder::create(&path, &setup, options.clone()).expect("the log is created");
+        let mut rec =
+            Recorder::create(path(i), &setup, options.clone()).expect("the log is created");
         let created = t.elapsed().as_secs_f64();
         black_box(run(black_box(&setup), &mut rec).expect("the run succeeds"));
         let ran = t.elapsed().as_secs_f64();
@@ -88,15 +95,20 @@ fn main() {
             all.push(one);
         }
     }
-    let bytes = std::fs::read(&path).expect("the log reads");
+    let bytes = std::fs::read(path(round.get() - 1)).expect("the log reads");
     let log = summarize(&bytes).expect("the log summarizes");
     let result = run(&setup, &mut NoObserver).expect("the run succeeds");
     let (p, r) = (median(&mut plain), median(&mut recorded));
     println!(
-        "record_overhead/barn-6 (rotating sonar): {:.1} s simulated ({}), {} rounds interleaved",
+        "record_overhead/barn-6 (rotating sonar): {:.1} s simulated ({}), {} rounds interleaved, {}",
         result.samples.last().map_or(0.0, |s| s.t),
         result.outcome.name(),
-        rounds
+        rounds,
+        if overwrite {
+            "overwriting one file"
+        } else {
+            "a new file each"
+        }
     );
     println!("  without a recorder  median {:.2} ms", p * 1e3);
     println!("  recording to a file median {:.2} ms", r * 1e3);

@@ -447,6 +447,8 @@ pub struct CertaintyGrid {
     /// `cos^2` of the conical half-angle (0 when there is no conical update).
     cone_cos2: f64,
     last_decay: Option<f64>,
+    /// Counts the calls that may have changed a cell.
+    revision: u64,
 }
 
 impl CertaintyGrid {
@@ -472,6 +474,7 @@ impl CertaintyGrid {
             cells: vec![0; cfg.width * cfg.height],
             cone_cos2,
             last_decay: None,
+            revision: 0,
         })
     }
 
@@ -503,6 +506,13 @@ impl CertaintyGrid {
     /// Largest certainty value.
     pub fn cv_max(&self) -> u8 {
         self.cfg.cv_max
+    }
+
+    /// A number that changes whenever a call may have changed a CV (an update, a decay
+    /// step, [`set_cv`](Self::set_cv), [`clear`](Self::clear)): while it stays the same, so
+    /// do [`cells`](Self::cells), so an observer compares the cells only when it changed.
+    pub fn revision(&self) -> u64 {
+        self.revision
     }
 
     /// All CVs, row-major, row 0 at the lowest y: index `iy * width + ix`.
@@ -567,6 +577,7 @@ impl CertaintyGrid {
     /// Set the CV of cell `(ix, iy)`, clamped to `cv_max`; ignored outside the map.
     pub fn set_cv(&mut self, ix: usize, iy: usize, cv: u8) {
         let v = cv.min(self.cfg.cv_max);
+        self.revision += 1;
         if let Some(c) = self.index(ix, iy).and_then(|i| self.cells.get_mut(i)) {
             *c = v;
         }
@@ -574,6 +585,7 @@ impl CertaintyGrid {
 
     /// Set every CV to 0 (the decay clock is kept).
     pub fn clear(&mut self) {
+        self.revision += 1;
         self.cells.fill(0);
     }
 
@@ -737,6 +749,7 @@ impl CertaintyGrid {
             Some(r) if r <= max_range => Some(r),
             _ => None,
         };
+        self.revision += 1;
         match (self.cfg.update, self.cfg.conical) {
             (GridUpdate::Cone(cone), _) => {
                 self.update_cone_weighted(cone, origin, bearing, echo, max_range);
@@ -987,6 +1000,7 @@ impl CertaintyGrid {
             return;
         }
         let total = (steps * f64::from(decay.amount)).min(255.0) as u8;
+        self.revision += 1;
         for c in &mut self.cells {
             *c = c.saturating_sub(total);
         }
@@ -1003,6 +1017,42 @@ impl CertaintyGrid {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_revision_changes_whenever_the_cells_may_have() {
+        let mut g = CertaintyGrid::new(GridConfig {
+            decay: Some(Decay {
+                amount: 1,
+                interval: 1.0,
+            }),
+            ..GridConfig::default()
+        })
+        .unwrap();
+        let mut seen = (g.revision(), g.cells().to_vec());
+        let mut changed = |g: &CertaintyGrid, must: bool| {
+            let now = (g.revision(), g.cells().to_vec());
+            if now.1 != seen.1 {
+                assert_ne!(now.0, seen.0, "the cells changed under the same revision");
+            }
+            assert_eq!(now.0 != seen.0, must);
+            seen = now;
+        };
+        g.update_ray(Vec2::new(0.0, 0.0), 0.3, Some(1.0), 2.0);
+        changed(&g, true);
+        let _ = (g.cv(0, 0), g.occupied_count(), g.cells().len());
+        changed(&g, false);
+        // Readings that change nothing leave it alone.
+        g.update_ray(Vec2::new(0.0, 0.0), 0.3, Some(f64::NAN), 2.0);
+        changed(&g, false);
+        g.set_cv(3, 4, 2);
+        changed(&g, true);
+        g.apply_decay(0.0);
+        changed(&g, false);
+        g.apply_decay(2.5);
+        changed(&g, true);
+        g.clear();
+        changed(&g, true);
+    }
     use alloc::vec::Vec;
     use core::f64::consts::{FRAC_PI_2, FRAC_PI_4, PI, SQRT_2};
     use proptest::prelude::*;

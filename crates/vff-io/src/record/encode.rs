@@ -138,6 +138,9 @@ pub(super) struct Encoder<W: Write + Seek> {
     /// Reused buffer of an encoded message.
     buf: Vec<u8>,
     path: Vec<Pose2>,
+    /// `path` as the `poses` field of `/robot/path`'s protobuf message, kept encoded so that
+    /// each path message only encodes its header and the newest pose.
+    path_poses: Vec<u8>,
     path_written: Option<f64>,
     world_written: f64,
     pose_written: Option<f64>,
@@ -200,6 +203,7 @@ impl<W: Write + Seek> Encoder<W> {
             force_scale,
             buf: Vec::with_capacity(4096),
             path: Vec::new(),
+            path_poses: Vec::new(),
             path_written: None,
             world_written: 0.0,
             pose_written: None,

@@ -32,6 +32,8 @@ use super::{LogLevel, RecordError, RecordOptions, RecordScene, TIME_SLACK};
 #[derive(Debug, Default)]
 struct GridTrack {
     cells: Vec<u8>,
+    /// The grid's revision when `cells` was last compared with it.
+    revision: Option<u64>,
     meta: Option<GridMeta>,
     /// When the cells last changed, s.
     time: f64,
@@ -409,8 +411,11 @@ impl<W: Write + Seek + Send + 'static> Recorder<W> {
     /// it changed but at most every `grid_min_period`).
     fn grid_due(&mut self, t: f64, grid: &CertaintyGrid) -> Option<Box<GridFrame>> {
         let track = &mut self.grid;
+        let revision = grid.revision();
         let cells = grid.cells();
-        if track.meta.is_none() || track.cells.len() != cells.len() {
+        if track.revision == Some(revision) && track.cells.len() == cells.len() {
+            // Unchanged since the last look.
+        } else if track.meta.is_none() || track.cells.len() != cells.len() {
             track.meta = Some(GridMeta {
                 width: grid.width(),
                 cell_size: grid.cell_size(),
@@ -425,6 +430,7 @@ impl<W: Write + Seek + Send + 'static> Recorder<W> {
             track.dirty = true;
             track.time = t;
         }
+        track.revision = Some(revision);
         let due = match track.written {
             None => true,
             Some(tw) => {

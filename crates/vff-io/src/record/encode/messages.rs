@@ -17,6 +17,9 @@ use mcap::records::MessageHeader;
 use vff_core::math::{Pose2, Vec2, angle_diff, atan2, norm, sin_cos, wrap_angle};
 use vff_core::sim::{ReadingRecord, SensorKind};
 use vff_core::vff::Forces;
+
+/// The field number of `poses` in `foxglove.PosesInFrame`.
+const POSES_TAG: u32 = 3;
 use vff_core::world::{Geometry, Obstacle};
 
 use super::super::proto::{arrow, color, entity, line, pose, quat_yaw, time, vec3};
@@ -117,6 +120,7 @@ impl<W: Write + Seek> Encoder<W> {
         self.pose_written = Some(t);
     }
 
+    /// Keep `p` in the path if it is far enough from the last pose kept.
     pub(super) fn extend_path(&mut self, p: Pose2) {
         let keep = match self.path.last() {
             None => true,
@@ -127,28 +131,40 @@ impl<W: Write + Seek> Encoder<W> {
         };
         if keep {
             self.path.push(p);
+            prost::encoding::message::encode(
+                POSES_TAG,
+                &pose(p.x, p.y, 0.0, p.theta),
+                &mut self.path_poses,
+            );
         }
     }
 
     pub(super) fn write_path(&mut self, t: f64) {
         let ns = nanos(t);
-        let mut poses: Vec<_> = self
-            .path
-            .iter()
-            .map(|p| pose(p.x, p.y, 0.0, p.theta))
-            .collect();
+        // The header fields (tags 1 and 2), then the poses (tag 3) as kept encoded, then the
+        // newest pose: the bytes that encoding the whole message would give, as prost writes
+        // the fields in tag order.
+        let head = PosesInFrame {
+            timestamp: Some(time(ns)),
+            frame_id: FRAME_WORLD.into(),
+            poses: Vec::new(),
+        };
+        let mut buf = core::mem::take(&mut self.buf);
+        buf.clear();
+        prost::Message::encode_raw(&head, &mut buf);
+        buf.extend_from_slice(&self.path_poses);
         if let Some(last) = self.last_sample {
             let lp = Pose2::new(last.x, last.y, last.theta);
             if self.path.last() != Some(&lp) {
-                poses.push(pose(lp.x, lp.y, 0.0, lp.theta));
+                prost::encoding::message::encode(
+                    POSES_TAG,
+                    &pose(lp.x, lp.y, 0.0, lp.theta),
+                    &mut buf,
+                );
             }
         }
-        let msg = PosesInFrame {
-            timestamp: Some(time(ns)),
-            frame_id: FRAME_WORLD.into(),
-            poses,
-        };
-        self.emit_msg(self.ch.path, ns, &msg);
+        self.emit(self.ch.path, ns, &buf);
+        self.buf = buf;
         self.path_written = Some(t);
     }
 
