@@ -8,7 +8,8 @@
 //!
 //! `cargo bench -p vff-benches --bench record_overhead` (`ROUNDS=N` to change the 15 rounds,
 //! `POSE_PERIOD=S` to write `/robot/pose` every S seconds instead of at every update,
-//! `OVERWRITE=1` to overwrite one file in every round instead of writing a new one).
+//! `OVERWRITE=1` to overwrite one file in every round instead of writing a new one,
+//! `INLINE=1` to write the log on the simulator's thread).
 
 // Benches run on std.
 #![allow(clippy::std_instead_of_core, unused_results)]
@@ -57,9 +58,13 @@ fn main() {
         .ok()
         .and_then(|p| p.parse().ok())
         .unwrap_or(RecordOptions::default().pose_period);
+    // `INLINE=1` encodes and writes on the simulator's thread (`background: false`): then the
+    // per-message figure is the whole cost of a message, not only what the run waits for.
+    let inline = std::env::var("INLINE").is_ok_and(|v| v == "1");
     let options = RecordOptions {
         scenario_toml: Some(text),
         pose_period,
+        background: !inline,
         ..RecordOptions::default()
     };
     let plain_run = || {
@@ -110,6 +115,9 @@ fn main() {
             "a new file each"
         }
     );
+    if inline {
+        println!("  (inline: the log written on the simulator's thread)");
+    }
     println!("  without a recorder  median {:.2} ms", p * 1e3);
     println!("  recording to a file median {:.2} ms", r * 1e3);
     let [mut create, mut during, mut finish] = parts;

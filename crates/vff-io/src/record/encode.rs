@@ -157,6 +157,9 @@ pub(super) struct Encoder<W: Write + Seek> {
     outcome_seen: bool,
     t_last: f64,
     pub(super) error: Option<RecordError>,
+    /// The next message is the live view's latched state under this key.
+    #[cfg(feature = "live")]
+    latch: Option<&'static str>,
 }
 
 impl<W: Write + Seek> Encoder<W> {
@@ -216,6 +219,8 @@ impl<W: Write + Seek> Encoder<W> {
             outcome_seen: false,
             t_last: 0.0,
             error: None,
+            #[cfg(feature = "live")]
+            latch: None,
         };
         let s = enc.scene.start;
         let t = enc.scene.target;
@@ -231,6 +236,7 @@ impl<W: Write + Seek> Encoder<W> {
         enc.log(0.0, LogLevel::Info, &msg);
         enc.write_world(0.0);
         if enc.scene.sensor != SensorKind::Rotating {
+            enc.latch(messages::LATCH_SONAR_TF);
             enc.write_tf(0.0, FRAME_ROBOT, FRAME_SONAR, Pose2::default());
         }
         if let Some(e) = enc.error.take() {

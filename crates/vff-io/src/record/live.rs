@@ -13,6 +13,11 @@
 //! Sending never blocks: each client has a bounded queue, and when a client falls behind the
 //! oldest messages queued for it are dropped (the SDK's policy).
 //!
+//! A viewer may connect in the middle of a run: the scene (`/world`) and the static
+//! `robot -> sonar` transform of the ring and ideal sensors, sent once at the start, are kept
+//! as latched state and sent to each client when it subscribes to their topic. The other
+//! topics come again within a second (the grid and the path at 1 Hz, the rest faster).
+//!
 //! ```no_run
 //! # fn demo(setup: &vff_core::sim::Setup) -> Result<(), Box<dyn std::error::Error>> {
 //! use vff_io::record::live::{LiveView, Pace};
@@ -92,19 +97,45 @@ pub enum Pace {
     None,
 }
 
-/// Counts the clients' subscriptions, so a run can wait for a viewer.
-#[derive(Debug, Default)]
+/// A message kept as its topic's latest state: the scene, the static transform.
+struct Latched {
+    /// The channel's index in [`Inner::channels`].
+    index: usize,
+    key: &'static str,
+    log_time: u64,
+    data: Vec<u8>,
+}
+
+/// Counts the clients' subscriptions, so a run can wait for a viewer, and hands a client
+/// that subscribes to a topic with latched state that state at once (a viewer that connects
+/// in the middle of a run sees the world without waiting for it to be sent again).
+#[derive(Default)]
 struct Subscriptions {
     count: Mutex<usize>,
     changed: Condvar,
+    channels: Vec<Arc<RawChannel>>,
+    latched: Mutex<Vec<Latched>>,
 }
 
 impl ServerListener for Subscriptions {
-    fn on_subscribe(&self, _client: Client, _channel: ChannelView) {
+    fn on_subscribe(&self, client: Client, channel: ChannelView) {
         if let Ok(mut n) = self.count.lock() {
             *n += 1;
         }
         self.changed.notify_all();
+        if let Ok(latched) = self.latched.lock() {
+            for l in latched.iter() {
+                if let Some(ch) = self.channels.get(l.index)
+                    && ch.id() == channel.id()
+                {
+                    ch.log_with_meta_to_sink(
+                        &l.data,
+                        foxglove::PartialMetadata::with_log_time(l.log_time),
+                        client.sink_id(),
+                    );
+                }
+            }
+        }
     }
 
     fn on_unsubscribe(&self, _client: Client, _channel: ChannelView) {
@@ -165,7 +196,10 @@ impl LiveView {
                 })?;
             channels.push(channel);
         }
-        let subscriptions = Arc::new(Subscriptions::default());
+        let subscriptions = Arc::new(Subscriptions {
+            channels: channels.clone(),
+            ..Subscriptions::default()
+        });
         let server = WebSocketServer::new()
             .name(format!("vff {}", env!("CARGO_PKG_VERSION")))
             .context(&context)
@@ -287,6 +321,30 @@ impl Live {
         }
     }
 
+    /// [`Live::send`], and keep `data` as the topic's latest state under `key`: a client
+    /// that subscribes to the topic later gets it first.
+    pub(super) fn send_latched(&self, index: usize, key: &'static str, log_time: u64, data: &[u8]) {
+        if let Ok(mut latched) = self.inner.subscriptions.latched.lock() {
+            match latched
+                .iter_mut()
+                .find(|l| l.index == index && l.key == key)
+            {
+                Some(l) => {
+                    l.log_time = log_time;
+                    l.data.clear();
+                    l.data.extend_from_slice(data);
+                }
+                None => latched.push(Latched {
+                    index,
+                    key,
+                    log_time,
+                    data: data.to_vec(),
+                }),
+            }
+        }
+        self.send(index, log_time, data);
+    }
+
     /// Tell the clients the simulated time, ns.
     pub(super) fn time(&self, ns: u64) {
         if let Ok(server) = self.inner.server.lock()
@@ -353,12 +411,9 @@ mod tests {
         }
     }
 
-    #[test]
-    fn a_client_on_an_os_chosen_port_gets_the_grid_and_the_pose_as_their_protobuf_schemas() {
-        let live = LiveView::start("127.0.0.1:0").unwrap();
-        let port = live.addr().port();
-        assert_ne!(port, 0);
-        assert_eq!(live.url(), format!("ws://127.0.0.1:{port}"));
+    /// A ws-protocol client connected to `live`, past the server's info and advertisement;
+    /// the channel id of each topic.
+    fn connect(live: &LiveView) -> (Ws, impl Fn(&str) -> u64) {
         let mut req = live.url().into_client_request().unwrap();
         let _ = req
             .headers_mut()
@@ -377,14 +432,69 @@ mod tests {
         );
         let adv = text(&mut ws);
         assert_eq!(adv["op"], "advertise");
-        let channels = adv["channels"].as_array().unwrap();
+        let channels = adv["channels"].as_array().unwrap().clone();
         assert_eq!(channels.len(), TOPICS.len() + 1, "{adv}");
-        let id_of = |topic: &str| {
+        let id_of = move |topic: &str| {
             let c = channels.iter().find(|c| c["topic"] == topic).unwrap();
             assert_eq!(c["encoding"], "protobuf");
             assert_eq!(c["schemaEncoding"], "protobuf");
             c["id"].as_u64().unwrap()
         };
+        (ws, id_of)
+    }
+
+    #[test]
+    fn a_client_that_connects_after_the_start_still_gets_the_world_and_the_sonar_frame() {
+        use crate::record::{FRAME_ROBOT, FRAME_SONAR, TOPIC_TF, TOPIC_WORLD};
+        use foxglove::messages::{FrameTransform, SceneUpdate};
+        let live = LiveView::start("127.0.0.1:0").unwrap();
+        // A whole run with nobody watching (the ideal ring: its sonar frame is static).
+        let s = ideal();
+        let options = RecordOptions {
+            live: Some(live.handle(Pace::Max)),
+            ..RecordOptions::default()
+        };
+        let mut rec = Recorder::new(Discard::default(), &s, options).unwrap();
+        let _ = vff_core::sim::run(&s, &mut rec).unwrap();
+        let _ = rec.finish().unwrap();
+        // Then a viewer comes.
+        let (mut ws, id_of) = connect(&live);
+        let sub = serde_json::json!({"op": "subscribe", "subscriptions": [
+            {"id": 1, "channelId": id_of(TOPIC_WORLD)}, {"id": 2, "channelId": id_of(TOPIC_TF)}]});
+        ws.send(Message::text(sub.to_string())).unwrap();
+        let (mut world, mut sonar) = (None, None);
+        while world.is_none() || sonar.is_none() {
+            let Message::Binary(b) = ws.read().unwrap() else {
+                continue;
+            };
+            if b[0] != 0x01 {
+                continue;
+            }
+            let sub = u32::from_le_bytes(b[1..5].try_into().unwrap());
+            let log_time = u64::from_le_bytes(b[5..13].try_into().unwrap());
+            if sub == 1 {
+                world = Some((log_time, SceneUpdate::decode(&b[13..]).unwrap()));
+            } else {
+                let tf = FrameTransform::decode(&b[13..]).unwrap();
+                assert_eq!(tf.parent_frame_id, FRAME_ROBOT);
+                assert_eq!(tf.child_frame_id, FRAME_SONAR);
+                sonar = Some(log_time);
+            }
+        }
+        let (t, world) = world.unwrap();
+        assert_eq!(t, 0);
+        assert_eq!(world.entities.len(), s.world.obstacles().len() + 2);
+        assert!(world.entities.iter().any(|e| e.id == "target"));
+        assert_eq!(sonar, Some(0));
+    }
+
+    #[test]
+    fn a_client_on_an_os_chosen_port_gets_the_grid_and_the_pose_as_their_protobuf_schemas() {
+        let live = LiveView::start("127.0.0.1:0").unwrap();
+        let port = live.addr().port();
+        assert_ne!(port, 0);
+        assert_eq!(live.url(), format!("ws://127.0.0.1:{port}"));
+        let (mut ws, id_of) = connect(&live);
         let (grid, pose) = (id_of(TOPIC_GRID), id_of(TOPIC_POSE));
         let sub = serde_json::json!({"op": "subscribe", "subscriptions": [
             {"id": 1, "channelId": grid}, {"id": 2, "channelId": pose}]});

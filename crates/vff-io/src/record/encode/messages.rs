@@ -31,7 +31,24 @@ use super::super::{
 };
 use super::{Encoder, GridFrame, fresh_intensity, nanos};
 
+/// The latched state of `/world`, and of the static `robot -> sonar` transform: a live
+/// view's client that subscribes after they were sent gets the latest at once.
+pub(super) const LATCH_WORLD: &str = "world";
+/// See [`LATCH_WORLD`].
+pub(super) const LATCH_SONAR_TF: &str = "tf robot->sonar";
+
 impl<W: Write + Seek> Encoder<W> {
+    /// Keep the next message as the latest state under `key` for the live view's late
+    /// subscribers (no-op without a live view).
+    pub(super) fn latch(&mut self, key: &'static str) {
+        #[cfg(feature = "live")]
+        {
+            self.latch = Some(key);
+        }
+        #[cfg(not(feature = "live"))]
+        let _ = key;
+    }
+
     /// Encode `msg` into the reused buffer and write it on `channel_id` at `log_time` ns.
     pub(super) fn emit_msg<M: Encode>(&mut self, channel_id: u16, log_time: u64, msg: &M) {
         let mut buf = core::mem::take(&mut self.buf);
@@ -60,10 +77,16 @@ impl<W: Write + Seek> Encoder<W> {
             Err(e) => self.error = Some(RecordError::Write(e)),
         }
         #[cfg(feature = "live")]
-        if let Some(live) = &self.opts.live
-            && let Some(index) = self.ch.topic_index(channel_id)
         {
-            live.send(index, log_time, data);
+            let latch = self.latch.take();
+            if let Some(live) = &self.opts.live
+                && let Some(index) = self.ch.topic_index(channel_id)
+            {
+                match latch {
+                    Some(key) => live.send_latched(index, key, log_time, data),
+                    None => live.send(index, log_time, data),
+                }
+            }
         }
     }
 
@@ -425,6 +448,7 @@ impl<W: Write + Seek> Encoder<W> {
             deletions: Vec::new(),
             entities,
         };
+        self.latch(LATCH_WORLD);
         self.emit_msg(self.ch.world, ns, &msg);
         self.world_written = t;
     }
