@@ -4,7 +4,7 @@
 //! sensor, 8 m x 8 m grid) and the built-in `paper-fig2b` scenario at the default recording
 //! rates. `recorder` writes on the recorder's writer thread (the default), `recorder_inline`
 //! does the same work on the simulator's thread, and `recorder_raw` writes uncompressed
-//! chunks, which splits the cost into writing the JSON messages and compressing them. The log size of each run is printed once before it is
+//! chunks, which splits the cost into building the protobuf messages and compressing them. The log size of each run is printed once before it is
 //! measured.
 
 // Benches run on std; criterion's builder methods return `&mut Self` for chaining.

@@ -331,7 +331,9 @@ impl<W: Write + Seek> Encoder<W> {
     }
 
     /// `/sonar/cone`: the cones of the sonars at `angle` (rad, in the `sonar` frame) with
-    /// their echo `range` (`None`: none), each a triangle fan from the sensor out to the echo.
+    /// their echo `range` (`None`: none), each a triangle fan from the sensor out to the echo:
+    /// the apex and the points of the arc once each, the triangles as indices into them. The
+    /// cones with an echo are one triangle list in their color, those without another.
     pub(super) fn write_cones(&mut self, t: f64, cones: &[(f64, Option<f64>)]) {
         /// Triangles per cone.
         const FAN: usize = 8;
@@ -341,36 +343,41 @@ impl<W: Write + Seek> Encoder<W> {
             _ => 0.5 * self.scene.beam_width,
         };
         let no_echo = no_echo_range(self.scene.max_range);
-        let mut fan = TriangleListPrimitive {
+        let list = |c: [f64; 4]| TriangleListPrimitive {
             pose: Some(pose(0.0, 0.0, LINE_Z, 0.0)),
+            color: Some(color(c)),
             ..TriangleListPrimitive::default()
         };
-        let point = |a: f64, r: f64| {
-            let (s, c) = sin_cos(a);
-            Point3 {
-                x: r * c,
-                y: r * s,
-                z: 0.0,
-            }
-        };
+        let (mut echo, mut none) = (list(COLOR_CONE), list(COLOR_CONE_NO_ECHO));
+        // The arc's directions about the cone's axis, turned to each cone's angle below.
+        let mut arc = [(0.0, 0.0); FAN + 1];
+        for (k, d) in arc.iter_mut().enumerate() {
+            *d = sin_cos(-half + 2.0 * half * k as f64 / FAN as f64);
+        }
         for &(angle, range) in cones {
-            let (r, c) = match range {
-                Some(r) => (r, COLOR_CONE),
-                None => (no_echo, COLOR_CONE_NO_ECHO),
+            let (r, fan) = match range {
+                Some(r) => (r, &mut echo),
+                None => (no_echo, &mut none),
             };
-            for k in 0..FAN {
-                let a0 = angle - half + 2.0 * half * k as f64 / FAN as f64;
-                let a1 = angle - half + 2.0 * half * (k + 1) as f64 / FAN as f64;
-                fan.points.push(point(0.0, 0.0));
-                fan.points.push(point(a0, r));
-                fan.points.push(point(a1, r));
-                for _ in 0..3 {
-                    fan.colors.push(color(c));
-                }
+            let apex = u32::try_from(fan.points.len()).unwrap_or(u32::MAX);
+            fan.points.push(Point3::default());
+            let (sa, ca) = sin_cos(angle);
+            for &(s, c) in &arc {
+                fan.points.push(Point3 {
+                    x: r * (ca * c - sa * s),
+                    y: r * (sa * c + ca * s),
+                    z: 0.0,
+                });
+            }
+            for k in 0..FAN as u32 {
+                fan.indices.extend([apex, apex + 1 + k, apex + 2 + k]);
             }
         }
         let mut e = entity(ns, FRAME_SONAR, "cone".into(), false);
-        e.triangles.push(fan);
+        e.triangles = [echo, none]
+            .into_iter()
+            .filter(|l| !l.points.is_empty())
+            .collect();
         let msg = SceneUpdate {
             deletions: Vec::new(),
             entities: alloc::vec![e],
@@ -623,6 +630,36 @@ mod tests {
         }
     }
 
+    /// The corners of an entity's triangles, three by three, resolving each list's indices;
+    /// the lists are those of the cones with an echo, then those without, in their colors.
+    fn triangles(entity: &serde_json::Value, echoes: &[bool]) -> Vec<serde_json::Value> {
+        let lists = entity["triangles"].as_array().unwrap();
+        let mut out = Vec::new();
+        let mut lists = lists.iter();
+        for (echo, colour) in [(true, COLOR_CONE), (false, COLOR_CONE_NO_ECHO)] {
+            if !echoes.contains(&echo) {
+                continue;
+            }
+            let list = lists.next().unwrap();
+            let want = color(colour);
+            assert_eq!(f(&list["color"]["a"]), want.a);
+            assert_eq!(f(&list["color"]["r"]), want.r);
+            let points = list["points"].as_array().unwrap();
+            let indices = list["indices"].as_array().unwrap();
+            assert_eq!(
+                indices.len(),
+                24 * echoes.iter().filter(|&&e| e == echo).count()
+            );
+            out.extend(
+                indices
+                    .iter()
+                    .map(|i| points[i.as_u64().unwrap() as usize].clone()),
+            );
+        }
+        assert!(lists.next().is_none());
+        out
+    }
+
     #[test]
     fn sonar_cones_are_triangle_fans_out_to_each_echo_in_the_sonar_frame() {
         use crate::record::TOPIC_SONAR_CONE;
@@ -636,9 +673,15 @@ mod tests {
                 (e["frame_id"].as_str(), e["id"].as_str()),
                 (Some("sonar"), Some("cone"))
             );
-            let points = e["triangles"][0]["points"].as_array().unwrap();
+            let echoes: Vec<bool> = firing.iter().map(|r| r.range.is_some()).collect();
+            let points = triangles(e, &echoes);
             assert_eq!(points.len(), 12 * 8 * 3);
-            for (k, r) in firing.iter().enumerate() {
+            // The cones with an echo first, then the others, each in firing order.
+            let order = firing
+                .iter()
+                .filter(|r| r.range.is_some())
+                .chain(firing.iter().filter(|r| r.range.is_none()));
+            for (k, r) in order.enumerate() {
                 let fan = &points[k * 24..(k + 1) * 24];
                 let reach = r.range.unwrap_or(no_echo_range(6.0));
                 for tri in fan.chunks(3) {
@@ -662,9 +705,7 @@ mod tests {
         let half = 0.5 * s.sonar.beam_width;
         for (m, r) in cones.iter().zip(&result.readings) {
             assert_eq!(m.log_time, nanos(r.t));
-            let points = m.json["entities"][0]["triangles"][0]["points"]
-                .as_array()
-                .unwrap();
+            let points = triangles(&m.json["entities"][0], &[r.range.is_some()]);
             assert_eq!(points.len(), 8 * 3);
             let a_first = atan2(f(&points[1]["y"]), f(&points[1]["x"]));
             let a_last = atan2(f(&points[23]["y"]), f(&points[23]["x"]));
