@@ -358,7 +358,7 @@ pub struct RecordOptions {
     pub scenario_toml: Option<String>,
     /// Write the log on a thread of its own (default `true`): the simulator or the robot loop
     /// only copies what the log needs (the sample, the reading, the forces, the grid when it
-    /// is due) and goes on, while the writer thread builds the JSON messages, compresses the
+    /// is due) and goes on, while the writer thread builds the protobuf messages, compresses the
     /// chunks and does the file I/O. `false` does all of it on the caller's thread, inside
     /// the observer calls. Both write the same bytes.
     pub background: bool,
