@@ -17,9 +17,8 @@ use vff_io::record::{
     TOPICS, summarize,
 };
 
-/// A HIL run of the post world recorded into memory (chunks uncompressed, so the JSON
-/// text can be searched); the run's status and stats and the log bytes.
-fn recorded_run(faults: Faults, t_end: f64) -> (Status, vff_hw::robot::Stats, Vec<u8>) {
+/// The test configuration heading for the target of the post world, and its scene.
+fn post_scene() -> (vff_hw::config::Config, Vec2, vff_io::record::RecordScene) {
     let c = test_config();
     let target = Vec2::new(TARGET[0], TARGET[1]);
     let scene = robot_scene(
@@ -28,6 +27,13 @@ fn recorded_run(faults: Faults, t_end: f64) -> (Status, vff_hw::robot::Stats, Ve
         post_world().obstacles().to_vec(),
         SonarModel::default().beam_width,
     );
+    (c, target, scene)
+}
+
+/// A HIL run of the post world recorded into memory (chunks uncompressed, so the JSON
+/// text can be searched); the run's status and stats and the log bytes.
+fn recorded_run(faults: Faults, t_end: f64) -> (Status, vff_hw::robot::Stats, Vec<u8>) {
+    let (c, target, scene) = post_scene();
     let mut rec = RunRecorder::new(
         Cursor::new(Vec::new()),
         scene,
@@ -220,14 +226,7 @@ impl std::io::Seek for Gated {
 
 #[test]
 fn the_robot_loop_goes_on_while_its_log_is_stuck_and_the_log_counts_the_drops() {
-    let c = test_config();
-    let target = Vec2::new(TARGET[0], TARGET[1]);
-    let scene = robot_scene(
-        &c,
-        target,
-        post_world().obstacles().to_vec(),
-        SonarModel::default().beam_width,
-    );
+    let (c, target, scene) = post_scene();
     let log = Gated::default();
     let mut rec = RunRecorder::new(
         log.clone(),

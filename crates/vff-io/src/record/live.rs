@@ -443,6 +443,18 @@ mod tests {
         (ws, id_of)
     }
 
+    /// `s` run as fast as it goes, streamed to `live` and recorded nowhere.
+    fn watched_run(live: &LiveView, s: &vff_core::sim::Setup) -> vff_core::sim::RunResult {
+        let options = RecordOptions {
+            live: Some(live.handle(Pace::Max)),
+            ..RecordOptions::default()
+        };
+        let mut rec = Recorder::new(Discard::default(), s, options).unwrap();
+        let result = vff_core::sim::run(s, &mut rec).unwrap();
+        let _ = rec.finish().unwrap();
+        result
+    }
+
     #[test]
     fn a_client_that_connects_after_the_start_still_gets_the_world_and_the_sonar_frame() {
         use crate::record::{FRAME_ROBOT, FRAME_SONAR, TOPIC_TF, TOPIC_WORLD};
@@ -450,13 +462,7 @@ mod tests {
         let live = LiveView::start("127.0.0.1:0").unwrap();
         // A whole run with nobody watching (the ideal ring: its sonar frame is static).
         let s = ideal();
-        let options = RecordOptions {
-            live: Some(live.handle(Pace::Max)),
-            ..RecordOptions::default()
-        };
-        let mut rec = Recorder::new(Discard::default(), &s, options).unwrap();
-        let _ = vff_core::sim::run(&s, &mut rec).unwrap();
-        let _ = rec.finish().unwrap();
+        let _ = watched_run(&live, &s);
         // Then a viewer comes.
         let (mut ws, id_of) = connect(&live);
         let sub = serde_json::json!({"op": "subscribe", "subscriptions": [
@@ -507,13 +513,7 @@ mod tests {
 
         // A whole run, as fast as it goes: the same messages as the file's.
         let s = ideal();
-        let options = RecordOptions {
-            live: Some(live.handle(Pace::Max)),
-            ..RecordOptions::default()
-        };
-        let mut rec = Recorder::new(Discard::default(), &s, options).unwrap();
-        let result = vff_core::sim::run(&s, &mut rec).unwrap();
-        let _ = rec.finish().unwrap();
+        let result = watched_run(&live, &s);
         let (_, file) = record(&s, RecordOptions::default());
         let file_grids = crate::record::tests::messages(&file)
             .into_iter()
