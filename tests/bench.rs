@@ -160,3 +160,60 @@ fn bad_benchmark_input_exits_2_and_names_the_problem() {
         "nothing written on bad input"
     );
 }
+
+#[test]
+fn record_all_writes_a_log_per_run_that_reruns_to_its_outcome() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = vff(
+        dir.path(),
+        &[
+            "bench",
+            "classic",
+            "--worlds",
+            "paper-fig2b,u-trap",
+            "--matrix",
+            "controller.v_max=0.2,0.3",
+            "--record-all",
+            "--threads",
+            "2",
+            "--out",
+            "r",
+            "--quiet",
+        ],
+    );
+    assert_eq!(code(&o), 0, "{}", stderr(&o));
+    let runs = fs::read_to_string(dir.path().join("r/runs.csv")).unwrap();
+    let mut logs: Vec<String> = fs::read_dir(dir.path().join("r/logs"))
+        .unwrap()
+        .map(|e| e.unwrap().file_name().into_string().unwrap())
+        .collect();
+    logs.sort();
+    assert_eq!(
+        logs,
+        [
+            "paper-fig2b-controller.v_max_0.2.mcap",
+            "paper-fig2b-controller.v_max_0.3.mcap",
+            "u-trap-controller.v_max_0.2.mcap",
+            "u-trap-controller.v_max_0.3.mcap",
+        ]
+    );
+    for line in runs.lines().skip(1) {
+        let cols: Vec<&str> = line.split(',').collect();
+        let log = format!("r/logs/{}-{}.mcap", cols[1], cols[2].replace('=', "_"));
+        let i = vff(dir.path(), &["inspect", &log]);
+        assert_eq!(code(&i), 0, "{}", stderr(&i));
+        assert!(String::from_utf8_lossy(&i.stdout).contains("complete log"));
+        let s = vff(dir.path(), &["inspect", &log, "--scenario"]);
+        assert_eq!(code(&s), 0, "{}", stderr(&s));
+        fs::write(dir.path().join("again.toml"), &s.stdout).unwrap();
+        let again = vff(dir.path(), &["run", "again.toml", "--json", "--no-record"]);
+        let result: Value = serde_json::from_slice(&again.stdout).unwrap();
+        assert_eq!(result["outcome"], cols[4], "{log}");
+    }
+    // --record-all runs the benchmark; --export runs nothing: they exclude each other.
+    let o = vff(
+        dir.path(),
+        &["bench", "classic", "--record-all", "--export", "x"],
+    );
+    assert_eq!(code(&o), 2, "{}", stderr(&o));
+}

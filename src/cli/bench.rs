@@ -41,6 +41,9 @@ Output, in --out DIR (created if missing):
                         scores, median time to goal
   outcomes.svg          the rates side by side
   sheet-SUITE-CONF.svg  a contact sheet: every world with its path, coloured by outcome
+  logs/NAME.mcap        with --record-all: every run's MCAP log (NAME: the world, then the
+                        configuration when there are several, then the seed when runs
+                        repeat), for Foxglove or `vff inspect`
 The table of the summary goes to stdout (--json: the summary as JSON).
 
 Results do not depend on --threads. Ctrl-C stops the runs and writes what finished.
@@ -92,6 +95,10 @@ pub struct BenchArgs {
     /// Print nothing on stdout and show no progress.
     #[arg(long, short, conflicts_with = "json")]
     pub quiet: bool,
+    /// Record every run to --out/logs/NAME.mcap, as `vff run --record` would (the threads
+    /// record at once, each log on its own writer).
+    #[arg(long, conflicts_with = "export")]
+    pub record_all: bool,
     /// Run nothing: write each selected world's scenario (with the --set overrides) to
     /// DIR/NAME.toml, for `vff run` or to edit.
     #[arg(long, value_name = "DIR", conflicts_with_all = ["matrix", "json"])]
@@ -172,6 +179,12 @@ pub(super) fn cmd_bench(args: &BenchArgs) -> Exit {
     if let Err(e) = fs::create_dir_all(&args.out) {
         return report(&CliError::io(&args.out, "create the folder", e));
     }
+    let logs = args.record_all.then(|| args.out.join("logs"));
+    if let Some(dir) = &logs
+        && let Err(e) = fs::create_dir_all(dir)
+    {
+        return report(&CliError::io(dir, "create the folder", e));
+    }
     let interrupted = Arc::new(AtomicBool::new(false));
     // Ctrl-C stops the runs; what finished is written. A second Ctrl-C goes to the default
     // handler (the process ends) only if registering failed, which leaves the default.
@@ -182,9 +195,10 @@ pub(super) fn cmd_bench(args: &BenchArgs) -> Exit {
         last: None,
     };
     let threads = args.threads.unwrap_or_else(default_threads).max(1);
-    let result = bench::run(
+    let result = bench::run_recorded(
         &plan,
         threads,
+        logs.as_deref(),
         |done, total| progress.draw(done, total),
         || !interrupted.load(Ordering::Relaxed),
     );

@@ -34,11 +34,17 @@ use core::fmt;
 use core::sync::atomic::AtomicBool;
 use core::time::Duration;
 
+use std::path::Path;
 use vff_core::metrics::Outcome;
 use vff_core::scenario::{Scenario, ScenarioError};
-use vff_core::sim::{RunResult, run as simulate};
 
+use vff_core::metrics::Sample;
+use vff_core::navigator::Navigator;
+use vff_core::sim::{Observer, ReadingRecord, RunResult, Severity, run as simulate};
+
+use crate::load::file_safe_name;
 use crate::pool::{self, CancelObserver, SpawnError};
+use crate::record::{RecordOptions, Recorder};
 pub use stats::{Rate, score, wilson};
 pub use suite::{Suite, SuiteWorld, WorldFilter};
 
@@ -344,11 +350,28 @@ pub fn job_scenario(plan: &Plan, job: &Job) -> Result<Scenario, Box<ScenarioErro
 
 /// Make one run of the plan; `cancel` stops it early (then `None`).
 pub fn run_job(plan: &Plan, job: &Job, cancel: &AtomicBool) -> Option<Row> {
+    run_job_recorded(plan, job, cancel, None)
+}
+
+/// [`run_job`], and with `logs` record the run to `logs/`[`log_name`] (an MCAP log with the
+/// run's scenario, as `vff run --record` writes). A log that cannot be created or finished
+/// makes the row an error that says so.
+pub fn run_job_recorded(
+    plan: &Plan,
+    job: &Job,
+    cancel: &AtomicBool,
+    logs: Option<&Path>,
+) -> Option<Row> {
     let w = &plan.worlds[job.world];
     let mut row = error_row(w, &plan.configs[job.config], job.seed);
-    let setup = match job_scenario(plan, job)
-        .and_then(|s| s.to_setup_with_map(w.map.as_deref()).map_err(Box::new))
-    {
+    let scenario = match job_scenario(plan, job) {
+        Ok(s) => s,
+        Err(e) => {
+            row.error = Some(e.to_string());
+            return Some(row);
+        }
+    };
+    let setup = match scenario.to_setup_with_map(w.map.as_deref()) {
         Ok(s) => s,
         Err(e) => {
             row.error = Some(e.to_string());
@@ -356,7 +379,31 @@ pub fn run_job(plan: &Plan, job: &Job, cancel: &AtomicBool) -> Option<Row> {
         }
     };
     row.v_max = setup.navigator.controller.v_max;
-    let result = match simulate(&setup, &mut CancelObserver { cancel }) {
+    let mut cancel = CancelObserver { cancel };
+    let result = match logs {
+        None => simulate(&setup, &mut cancel),
+        Some(dir) => {
+            let path = dir.join(log_name(plan, job));
+            let options = RecordOptions {
+                scenario_toml: scenario.to_toml_string().ok(),
+                ..RecordOptions::default()
+            };
+            let mut rec = match Recorder::create(&path, &setup, options) {
+                Ok(r) => r,
+                Err(e) => {
+                    row.error = Some(format!("cannot record the run: {e}"));
+                    return Some(row);
+                }
+            };
+            let result = simulate(&setup, &mut Both(&mut cancel, &mut rec));
+            if let Err(e) = rec.finish() {
+                row.error = Some(format!("the log {} failed: {e}", path.display()));
+                return Some(row);
+            }
+            result
+        }
+    };
+    let result = match result {
         Ok(r) => r,
         Err(vff_core::sim::SimError::Cancelled { .. }) => return None,
         Err(e) => {
@@ -366,6 +413,54 @@ pub fn run_job(plan: &Plan, job: &Job, cancel: &AtomicBool) -> Option<Row> {
     };
     fill(&mut row, &result, setup.target);
     Some(row)
+}
+
+/// The file name of a job's log: the world, then the configuration's label when the plan
+/// has more than one, then the seed when it repeats runs (`barn-6.mcap`,
+/// `barn-6-sensor.kind_rotating-seed1.mcap`), made safe for any file system.
+pub fn log_name(plan: &Plan, job: &Job) -> String {
+    let w = &plan.worlds[job.world];
+    let mut name = w.scenario.name.clone().unwrap_or_else(|| w.world.clone());
+    if plan.configs.len() > 1 {
+        name.push('-');
+        name.push_str(&plan.configs[job.config].label);
+    }
+    let cells = (plan.worlds.len() * plan.configs.len()).max(1);
+    if plan.jobs.len() > cells {
+        name.push_str(&format!("-seed{}", job.seed));
+    }
+    format!("{}.mcap", file_safe_name(&name))
+}
+
+/// Two observers as one: both see everything, and the run goes on while both say so.
+struct Both<'a, A, B>(&'a mut A, &'a mut B);
+
+impl<A: Observer, B: Observer> Observer for Both<'_, A, B> {
+    fn on_sample(&mut self, sample: &Sample, navigator: &Navigator) {
+        self.0.on_sample(sample, navigator);
+        self.1.on_sample(sample, navigator);
+    }
+
+    fn on_reading(&mut self, reading: &ReadingRecord, navigator: &Navigator) {
+        self.0.on_reading(reading, navigator);
+        self.1.on_reading(reading, navigator);
+    }
+
+    fn on_message(&mut self, t: f64, severity: Severity, text: &str) {
+        self.0.on_message(t, severity, text);
+        self.1.on_message(t, severity, text);
+    }
+
+    fn on_outcome(&mut self, outcome: &Outcome) {
+        self.0.on_outcome(outcome);
+        self.1.on_outcome(outcome);
+    }
+
+    fn keep_going(&mut self, t: f64) -> bool {
+        // Both are asked, whatever the first says.
+        let a = self.0.keep_going(t);
+        self.1.keep_going(t) && a
+    }
 }
 
 fn fill(row: &mut Row, result: &RunResult, target: vff_core::Vec2) {
@@ -436,6 +531,19 @@ pub struct BenchResult {
 pub fn run(
     plan: &Plan,
     threads: usize,
+    progress: impl FnMut(usize, usize),
+    keep_going: impl FnMut() -> bool,
+) -> Result<BenchResult, BenchError> {
+    run_recorded(plan, threads, None, progress, keep_going)
+}
+
+/// [`run`], and with `logs` (a folder that exists) record every run to
+/// `logs/`[`log_name`] (`vff bench --record-all`). Each log has its own writer, so the
+/// threads record at once.
+pub fn run_recorded(
+    plan: &Plan,
+    threads: usize,
+    logs: Option<&Path>,
     mut progress: impl FnMut(usize, usize),
     keep_going: impl FnMut() -> bool,
 ) -> Result<BenchResult, BenchError> {
@@ -446,7 +554,7 @@ pub fn run(
         total,
         threads,
         &cancel,
-        |i| run_job(plan, &plan.jobs[i], &cancel),
+        |i| run_job_recorded(plan, &plan.jobs[i], &cancel, logs),
         |_, _| {
             done += 1;
             progress(done, total);
@@ -733,6 +841,42 @@ mod tests {
             row.score_vmax, 0.5,
             "faster than 2 t_opt at v_max is clipped"
         );
+    }
+
+    #[test]
+    fn recorded_runs_on_two_threads_each_write_a_log_that_reruns_to_their_outcome() {
+        let mut plan = empty_barn_plan(&[("sensor.kind", "\"rotating\"")]);
+        plan.jobs.push(Job {
+            world: 0,
+            config: 0,
+            seed: 1,
+        });
+        let dir = tempfile::tempdir().unwrap();
+        let result = run_recorded(&plan, 2, Some(dir.path()), |_, _| {}, || true).unwrap();
+        assert_eq!(result.rows.len(), 2);
+        for (row, job) in result.rows.iter().zip(&plan.jobs) {
+            assert!(row.error.is_none(), "{row:?}");
+            let name = log_name(&plan, job);
+            assert_eq!(name, format!("empty-seed{}.mcap", job.seed));
+            let bytes = std::fs::read(dir.path().join(&name)).unwrap();
+            let log = crate::record::summarize(&bytes).unwrap();
+            assert!(log.complete, "{name}");
+            // The log's scenario is the run's: it reruns to the row's outcome.
+            let text = log.scenario().unwrap();
+            let again = Scenario::from_toml_str(text, &name).unwrap();
+            let setup = again.to_setup().unwrap();
+            let rerun = simulate(&setup, &mut vff_core::sim::NoObserver).unwrap();
+            assert_eq!(classify(&rerun, setup.target), row.outcome, "{name}");
+            assert_eq!(rerun.outcome.time(), row.time, "{name}");
+        }
+        // A folder that cannot take the logs makes every row an error that says so.
+        let missing = dir.path().join("no/such/folder");
+        let result = run_recorded(&plan, 1, Some(&missing), |_, _| {}, || true).unwrap();
+        for row in &result.rows {
+            let e = row.error.as_deref().unwrap();
+            assert!(e.starts_with("cannot record the run:"), "{e}");
+            assert!(e.contains("no/such/folder"), "{e}");
+        }
     }
 
     #[test]
