@@ -21,7 +21,7 @@ use vff_io::record::{RecordError, RecordOptions, Recorder, summarize};
 pub mod bench;
 
 use crate::error::{CliError, EXIT_CODES_HELP, Exit};
-use crate::load::{Loaded, file_safe_name, load_builtin, load_file, parse_override};
+use crate::load::{Loaded, file_safe_name, load_builtin, load_file, parse_override, unique_name};
 use crate::output::{OutputFiles, inspect_text, readings_csv, run_json, run_table, trajectory_csv};
 use crate::plot::render_svg;
 use crate::progress::Progress;
@@ -508,24 +508,6 @@ fn cmd_run(args: &RunArgs) -> Exit {
     worst
 }
 
-/// `name`, or `name-2`, `name-3`, ... if already used in this batch.
-fn unique_name(used: &mut HashMap<String, usize>, name: &str) -> String {
-    let count = used.entry(name.to_owned()).or_insert(0);
-    *count += 1;
-    if *count == 1 {
-        return name.to_owned();
-    }
-    let mut k = *count;
-    loop {
-        let candidate = format!("{name}-{k}");
-        if !used.contains_key(&candidate) {
-            let _ = used.insert(candidate.clone(), 1);
-            return candidate;
-        }
-        k += 1;
-    }
-}
-
 fn batch_summary(total: usize, outcomes: &[&str]) -> String {
     let mut counts: Vec<(&str, usize)> = Vec::new();
     for o in outcomes {
@@ -838,14 +820,6 @@ mod tests {
         let help = Cli::command().render_long_help().to_string();
         assert!(help.contains("Exit codes"), "{help}");
         assert!(help.contains("4  the simulation failed"));
-    }
-
-    #[test]
-    fn repeated_names_get_a_suffix() {
-        let mut used = HashMap::new();
-        assert_eq!(unique_name(&mut used, "a"), "a");
-        assert_eq!(unique_name(&mut used, "a"), "a-2");
-        assert_eq!(unique_name(&mut used, "a"), "a-3");
     }
 
     #[test]

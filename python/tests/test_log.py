@@ -197,3 +197,25 @@ def test_a_protobuf_log_needs_its_schema_to_be_read(tmp_path: Path) -> None:
         w.finish()
     with pytest.raises(vff.VffError, match="/events"):
         vff.read_log(path)
+
+
+def test_run_many_records_every_run_on_its_threads(tmp_path: Path) -> None:
+    names = ["quadrant-ne", "paper-fig2b", "quadrant-ne"]
+    scenarios = [vff.Scenario.builtin(n) for n in names]
+    results = vff.run_many(scenarios, threads=2, record_dir=tmp_path / "logs")
+    files = ["quadrant-ne.mcap", "paper-fig2b.mcap", "quadrant-ne-2.mcap"]
+    assert sorted(p.name for p in (tmp_path / "logs").iterdir()) == sorted(files)
+    for res, name in zip(results, files, strict=True):
+        log = vff.read_log(tmp_path / "logs" / name)
+        pose = log["/robot/pose"]
+        assert len(pose) == len(res.t), name
+        np.testing.assert_array_equal(pose["x"], res.x)
+        assert res.outcome == "reached", name
+        assert any(m.startswith("arrival:") for m in log["/events"]["message"]), name
+    # A folder that cannot be made is a RecordError naming it.
+    blocker = tmp_path / "file"
+    blocker.write_text("not a folder")
+    with pytest.raises(vff.RecordError) as e:
+        vff.run_many(scenarios, record_dir=blocker / "logs")
+    assert e.value.path == str(blocker / "logs")
+    assert "cannot create the folder" in str(e.value)

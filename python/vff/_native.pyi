@@ -235,8 +235,17 @@ def run(
     (``"HOST:PORT"``, e.g. ``"127.0.0.1:8765"``), stream it to the Foxglove app while it runs,
     ``speed`` times real time (default 1; ``"max"``: unpaced)."""
 
-def run_many(scenarios: Iterable[Scenario], *, threads: int | None = None) -> list[RunResult]:
-    """Run all ``scenarios`` on Rust threads (None: one per core); input order kept."""
+def run_many(
+    scenarios: Iterable[Scenario],
+    *,
+    threads: int | None = None,
+    record_dir: str | os.PathLike[str] | None = None,
+) -> list[RunResult]:
+    """Run all ``scenarios`` on Rust threads (None: one per core); input order kept.
+
+    With ``record_dir``, each run's MCAP log goes to ``record_dir/NAME.mcap`` (NAME: the
+    scenario's name made file-safe; ``NAME-2``, ... when names repeat). A log that cannot be
+    written raises :class:`RecordError` (with ``path``)."""
 
 def list_scenarios() -> list[str]:
     """The built-in scenarios' names."""

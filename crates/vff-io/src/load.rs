@@ -9,6 +9,7 @@
 //! --sim` all load through [`load_file`], [`load_builtin`] or [`MapContext::load_map`].
 
 use core::fmt;
+use std::collections::HashMap;
 use std::fs;
 use std::io::{self, Read};
 use std::path::{Path, PathBuf};
@@ -391,6 +392,25 @@ fn finish(
     })
 }
 
+/// `name`, or `name-2`, `name-3`, ... if already used (counted in `used`): the file names of
+/// a batch's logs (`vff run --record-all`, Python's `run_many(record_dir=...)`).
+pub fn unique_name(used: &mut HashMap<String, usize>, name: &str) -> String {
+    let count = used.entry(name.to_owned()).or_insert(0);
+    *count += 1;
+    if *count == 1 {
+        return name.to_owned();
+    }
+    let mut k = *count;
+    loop {
+        let candidate = format!("{name}-{k}");
+        if !used.contains_key(&candidate) {
+            let _ = used.insert(candidate.clone(), 1);
+            return candidate;
+        }
+        k += 1;
+    }
+}
+
 /// A name made safe to use as a file name: anything but ASCII letters, digits, `-`, `_` and
 /// `.` becomes `_`; a leading `.` too (no hidden files, no `..`).
 pub fn file_safe_name(name: &str) -> String {
@@ -456,6 +476,15 @@ mod tests {
     fn override_without_equals_sign_is_rejected() {
         assert!(parse_override("controller.k1").is_err());
         assert!(parse_override("=3").is_err());
+    }
+
+    #[test]
+    fn repeated_names_get_a_suffix() {
+        let mut used = std::collections::HashMap::new();
+        assert_eq!(unique_name(&mut used, "a"), "a");
+        assert_eq!(unique_name(&mut used, "a"), "a-2");
+        assert_eq!(unique_name(&mut used, "a"), "a-3");
+        assert_eq!(unique_name(&mut used, "a-2"), "a-2-2");
     }
 
     #[test]

@@ -24,6 +24,7 @@ use vff_core::navigator::Navigator;
 use vff_core::sim::{
     NoObserver, Observer, ReadingRecord, RunResult, Setup, SimError, run as sim_run,
 };
+use vff_io::load::{file_safe_name, unique_name};
 use vff_io::pool::CancelObserver;
 use vff_io::record::live::{Discard, LiveView, Pace};
 use vff_io::record::{RecordOptions, Recorder};
@@ -84,6 +85,8 @@ impl<O: Observer> Observer for SignalCheck<'_, O> {
 enum Failure {
     Sim(SimError),
     Panic(String),
+    /// The run's log could not be created or finished.
+    Record(PathBuf, vff_io::record::RecordError),
 }
 
 /// One run with `observer`, a panic caught.
@@ -102,6 +105,7 @@ fn failure_error(py: Python<'_>, scenario: &PyScenario, f: &Failure) -> PyErr {
             "internal error in vff (please report it): {m} (scenario {:?})",
             scenario.display_name()
         )),
+        Failure::Record(path, e) => record_error(py, path, e),
     }
 }
 
@@ -212,9 +216,37 @@ struct Pooled {
     spawn_error: Option<String>,
 }
 
+/// Where one run of `run_many` is recorded: the log's path and the scenario's text.
+struct LogTo {
+    path: PathBuf,
+    scenario_toml: String,
+}
+
+/// One run of `run_many`, recorded to `log` if given (the log finished whatever happened).
+fn run_job(setup: &Setup, cancel: &AtomicBool, log: Option<&LogTo>) -> Result<RunResult, Failure> {
+    let mut stop = CancelObserver { cancel };
+    let Some(log) = log else {
+        return run_caught(setup, &mut stop);
+    };
+    let options = RecordOptions {
+        scenario_toml: Some(log.scenario_toml.clone()),
+        ..RecordOptions::default()
+    };
+    let mut rec = Recorder::create(&log.path, setup, options)
+        .map_err(|e| Failure::Record(log.path.clone(), e))?;
+    let r = run_caught(setup, &mut (&mut stop, &mut rec));
+    let finished = rec.finish();
+    let r = r?;
+    match finished {
+        Ok(_) => Ok(r),
+        Err(e) => Err(Failure::Record(log.path.clone(), e)),
+    }
+}
+
 /// Run every setup on `threads` worker threads of [`vff_io::pool`], while this thread waits
 /// and lets Python check its signals. The first real failure cancels the runs not started.
-fn pool(setups: &[&Setup], threads: usize) -> Pooled {
+/// With `logs`, run `i` is recorded to `logs[i]`.
+fn pool(setups: &[&Setup], threads: usize, logs: Option<&[LogTo]>) -> Pooled {
     let cancel = AtomicBool::new(false);
     let mut interrupted = None;
     let mut last_check = Instant::now();
@@ -223,8 +255,8 @@ fn pool(setups: &[&Setup], threads: usize) -> Pooled {
         threads,
         &cancel,
         |i| {
-            let r = run_caught(setups[i], &mut CancelObserver { cancel: &cancel });
-            if matches!(&r, Err(Failure::Panic(_)))
+            let r = run_job(setups[i], &cancel, logs.and_then(|l| l.get(i)));
+            if matches!(&r, Err(Failure::Panic(_) | Failure::Record(..)))
                 || matches!(&r, Err(Failure::Sim(e)) if !matches!(e, SimError::Cancelled { .. }))
             {
                 // Fail fast: the first failure is what run_many raises.
@@ -264,14 +296,18 @@ fn pool(setups: &[&Setup], threads: usize) -> Pooled {
 
 /// Run every scenario of `scenarios` (an iterable of vff.Scenario) on `threads` Rust
 /// threads (None: one per available core) with the GIL released. Returns the results in
-/// input order. The first failing run stops the others and its error is raised, with a
-/// note naming the scenario; Ctrl-C stops every run and raises KeyboardInterrupt.
+/// input order. With `record_dir`, every run's MCAP log goes to `record_dir/NAME.mcap`
+/// (the folder is created; NAME is the scenario's name made file-safe, `NAME-2`, ... when
+/// names repeat), recorded on the worker threads at once. The first failing run (or log)
+/// stops the others and its error is raised, with a note naming the scenario; Ctrl-C stops
+/// every run and raises KeyboardInterrupt.
 #[pyfunction]
-#[pyo3(signature = (scenarios, *, threads = None))]
+#[pyo3(signature = (scenarios, *, threads = None, record_dir = None))]
 pub fn run_many(
     py: Python<'_>,
     scenarios: &Bound<'_, PyAny>,
     threads: Option<&Bound<'_, PyAny>>,
+    record_dir: Option<PathBuf>,
 ) -> PyResult<Vec<PyRunResult>> {
     guard(|| {
         let threads = thread_count(threads)?;
@@ -296,7 +332,35 @@ pub fn run_many(
         }
         let setups: Vec<&Setup> = items.iter().map(|b| &b.get().setup).collect();
         let threads = threads.min(setups.len());
-        let pooled = py.detach(|| pool(&setups, threads));
+        let logs = match &record_dir {
+            None => None,
+            Some(dir) => {
+                if let Err(e) = std::fs::create_dir_all(dir) {
+                    let err = crate::errors::RecordError::new_err(format!(
+                        "cannot create the folder `{}` for the logs: {e}",
+                        dir.display()
+                    ));
+                    err.value(py).setattr("path", dir.display().to_string())?;
+                    return Err(err);
+                }
+                let mut used = std::collections::HashMap::new();
+                let mut logs = Vec::with_capacity(items.len());
+                for sc in &items {
+                    let sc = sc.get();
+                    let name = file_safe_name(&sc.display_name());
+                    let stem = unique_name(&mut used, &name);
+                    logs.push(LogTo {
+                        path: dir.join(format!("{stem}.mcap")),
+                        scenario_toml: sc
+                            .inner
+                            .to_toml_string()
+                            .map_err(|e| crate::errors::scenario_error(py, &e))?,
+                    });
+                }
+                Some(logs)
+            }
+        };
+        let pooled = py.detach(|| pool(&setups, threads, logs.as_deref()));
         if let Some(e) = pooled.interrupted {
             return Err(e);
         }

@@ -375,6 +375,57 @@ pub struct NoObserver;
 
 impl Observer for NoObserver {}
 
+impl<T: Observer + ?Sized> Observer for &mut T {
+    fn on_sample(&mut self, sample: &Sample, navigator: &Navigator) {
+        (**self).on_sample(sample, navigator);
+    }
+
+    fn on_reading(&mut self, reading: &ReadingRecord, navigator: &Navigator) {
+        (**self).on_reading(reading, navigator);
+    }
+
+    fn on_message(&mut self, t: f64, severity: Severity, text: &str) {
+        (**self).on_message(t, severity, text);
+    }
+
+    fn on_outcome(&mut self, outcome: &Outcome) {
+        (**self).on_outcome(outcome);
+    }
+
+    fn keep_going(&mut self, t: f64) -> bool {
+        (**self).keep_going(t)
+    }
+}
+
+/// Two observers as one, e.g. a recorder and a cancel flag: `(&mut a, &mut b)`. Both see
+/// every call, in order; the run goes on while both say so (both are asked).
+impl<A: Observer, B: Observer> Observer for (A, B) {
+    fn on_sample(&mut self, sample: &Sample, navigator: &Navigator) {
+        self.0.on_sample(sample, navigator);
+        self.1.on_sample(sample, navigator);
+    }
+
+    fn on_reading(&mut self, reading: &ReadingRecord, navigator: &Navigator) {
+        self.0.on_reading(reading, navigator);
+        self.1.on_reading(reading, navigator);
+    }
+
+    fn on_message(&mut self, t: f64, severity: Severity, text: &str) {
+        self.0.on_message(t, severity, text);
+        self.1.on_message(t, severity, text);
+    }
+
+    fn on_outcome(&mut self, outcome: &Outcome) {
+        self.0.on_outcome(outcome);
+        self.1.on_outcome(outcome);
+    }
+
+    fn keep_going(&mut self, t: f64) -> bool {
+        let first = self.0.keep_going(t);
+        self.1.keep_going(t) && first
+    }
+}
+
 /// The result of a run.
 #[derive(Debug, Clone)]
 pub struct RunResult {
@@ -1364,5 +1415,53 @@ mod tests {
             Err(SimError::Cancelled { time }) => assert!((1.0..1.1).contains(&time)),
             other => panic!("{other:?}"),
         }
+    }
+
+    #[test]
+    fn a_pair_of_observers_sees_everything_twice_and_either_can_cancel() {
+        #[derive(Default)]
+        struct Count {
+            samples: usize,
+            readings: usize,
+            outcomes: usize,
+            asked: usize,
+            stop_at: Option<f64>,
+        }
+        impl Observer for Count {
+            fn on_sample(&mut self, _: &Sample, _: &Navigator) {
+                self.samples += 1;
+            }
+            fn on_reading(&mut self, _: &ReadingRecord, _: &Navigator) {
+                self.readings += 1;
+            }
+            fn on_outcome(&mut self, _: &Outcome) {
+                self.outcomes += 1;
+            }
+            fn keep_going(&mut self, t: f64) -> bool {
+                self.asked += 1;
+                self.stop_at.is_none_or(|s| t < s)
+            }
+        }
+        let s = setup(post(), SensorKind::Ideal { count: 12 }, SimMode::Sampled);
+        let (mut a, mut b) = (Count::default(), Count::default());
+        let r = run(&s, &mut (&mut a, &mut b)).unwrap();
+        for c in [&a, &b] {
+            assert_eq!(c.samples, r.samples.len());
+            assert_eq!(c.readings, r.readings.len());
+            assert_eq!(c.outcomes, 1);
+        }
+        assert_eq!(a.asked, b.asked);
+        // The second says stop: the first is still asked every time, and the run stops.
+        let mut a = Count::default();
+        let mut b = Count {
+            stop_at: Some(1.0),
+            ..Count::default()
+        };
+        match run(&s, &mut (&mut a, &mut b)) {
+            Err(SimError::Cancelled { time }) => assert!((1.0..1.1).contains(&time)),
+            other => panic!("{other:?}"),
+        }
+        assert_eq!(a.asked, b.asked);
+        assert_eq!(a.outcomes, 0);
     }
 }

@@ -38,9 +38,7 @@ use std::path::Path;
 use vff_core::metrics::Outcome;
 use vff_core::scenario::{Scenario, ScenarioError};
 
-use vff_core::metrics::Sample;
-use vff_core::navigator::Navigator;
-use vff_core::sim::{Observer, ReadingRecord, RunResult, Severity, run as simulate};
+use vff_core::sim::{RunResult, run as simulate};
 
 use crate::load::file_safe_name;
 use crate::pool::{self, CancelObserver, SpawnError};
@@ -395,7 +393,7 @@ pub fn run_job_recorded(
                     return Some(row);
                 }
             };
-            let result = simulate(&setup, &mut Both(&mut cancel, &mut rec));
+            let result = simulate(&setup, &mut (&mut cancel, &mut rec));
             if let Err(e) = rec.finish() {
                 row.error = Some(format!("the log {} failed: {e}", path.display()));
                 return Some(row);
@@ -430,37 +428,6 @@ pub fn log_name(plan: &Plan, job: &Job) -> String {
         name.push_str(&format!("-seed{}", job.seed));
     }
     format!("{}.mcap", file_safe_name(&name))
-}
-
-/// Two observers as one: both see everything, and the run goes on while both say so.
-struct Both<'a, A, B>(&'a mut A, &'a mut B);
-
-impl<A: Observer, B: Observer> Observer for Both<'_, A, B> {
-    fn on_sample(&mut self, sample: &Sample, navigator: &Navigator) {
-        self.0.on_sample(sample, navigator);
-        self.1.on_sample(sample, navigator);
-    }
-
-    fn on_reading(&mut self, reading: &ReadingRecord, navigator: &Navigator) {
-        self.0.on_reading(reading, navigator);
-        self.1.on_reading(reading, navigator);
-    }
-
-    fn on_message(&mut self, t: f64, severity: Severity, text: &str) {
-        self.0.on_message(t, severity, text);
-        self.1.on_message(t, severity, text);
-    }
-
-    fn on_outcome(&mut self, outcome: &Outcome) {
-        self.0.on_outcome(outcome);
-        self.1.on_outcome(outcome);
-    }
-
-    fn keep_going(&mut self, t: f64) -> bool {
-        // Both are asked, whatever the first says.
-        let a = self.0.keep_going(t);
-        self.1.keep_going(t) && a
-    }
 }
 
 fn fill(row: &mut Row, result: &RunResult, target: vff_core::Vec2) {
