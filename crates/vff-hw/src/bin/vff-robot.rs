@@ -54,6 +54,8 @@ OPTIONS:
                       pose; /sonar, /grid, /forces, /robot/path, /world) and /events with the
                       sensor faults, errors and the stop reason. The file is created before
                       anything moves (exit code 3 if it cannot be) and flushed every 5 s.
+                      On hardware the loop never waits for it: what a slow card cannot take
+                      is dropped and counted (in /events and on the record: line).
     --live[=ADDR]     Stream the run live to the Foxglove app over its WebSocket protocol (in
                       Foxglove: Open connection > Foxglove WebSocket > ws://ADDR), the same
                       topics as --record. ADDR is HOST:PORT, default 127.0.0.1:8765 (this
