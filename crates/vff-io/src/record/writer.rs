@@ -144,12 +144,10 @@ impl<W> Background<W> {
     pub(super) fn send(&mut self, error: &mut Option<RecordError>) -> bool {
         let mut lost = false;
         if !self.pending.is_empty() {
-            let mut items = core::mem::replace(&mut self.pending, Vec::with_capacity(BATCH_ITEMS));
-            if self.drop_when_behind {
-                let report = self.report();
-                if let Some(report) = &report {
-                    items.insert(0, report.clone());
-                }
+            let (items, led) = self.take_batch();
+            if !self.drop_when_behind {
+                let _ = self.tell(Command::Items(items), error);
+            } else {
                 match self
                     .tx
                     .as_ref()
@@ -157,7 +155,7 @@ impl<W> Background<W> {
                 {
                     Some(Ok(())) => self.unreported = Unreported::default(),
                     Some(Err(mpsc::TrySendError::Full(Command::Items(mut items)))) => {
-                        if report.is_some() {
+                        if led {
                             let _ = items.remove(0);
                         }
                         lost = self.drop_batch(items);
@@ -170,8 +168,6 @@ impl<W> Background<W> {
                         }
                     }
                 }
-            } else {
-                let _ = self.tell(Command::Items(items), error);
             }
         }
         if error.is_none()
@@ -180,6 +176,18 @@ impl<W> Background<W> {
             *error = theirs.take();
         }
         lost
+    }
+
+    /// The pending items as a batch, led by the warning of what was dropped since the writer
+    /// thread last took one (if anything was); whether it is so led.
+    fn take_batch(&mut self) -> (Vec<Item>, bool) {
+        let mut items = core::mem::replace(&mut self.pending, Vec::with_capacity(BATCH_ITEMS));
+        let report = self.report();
+        let led = report.is_some();
+        if let Some(report) = report {
+            items.insert(0, report);
+        }
+        (items, led)
     }
 
     /// The warning event for what was dropped since the writer thread last took a batch.
@@ -249,11 +257,8 @@ impl<W> Background<W> {
     /// the thread is gone). For what waits anyway: the end of the run, an awaited flush.
     pub(super) fn command(&mut self, command: Command, error: &mut Option<RecordError>) -> bool {
         if !self.pending.is_empty() || !self.unreported.dropped.is_empty() {
-            let mut items = core::mem::replace(&mut self.pending, Vec::with_capacity(BATCH_ITEMS));
-            if let Some(report) = self.report() {
-                items.insert(0, report);
-                self.unreported = Unreported::default();
-            }
+            let (items, _) = self.take_batch();
+            self.unreported = Unreported::default();
             let _ = self.tell(Command::Items(items), error);
         }
         self.tell(command, error)
