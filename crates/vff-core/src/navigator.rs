@@ -376,7 +376,8 @@ impl Navigator {
         let origin = reading.pose.position();
         let bearing = reading.pose.theta + reading.angle;
         self.grid.apply_decay(reading.time);
-        self.grid.update_ray(origin, bearing, range, self.max_range);
+        self.grid
+            .update_reading(origin, bearing, range, self.max_range, reading.time);
         self.table.record(origin, bearing, range, reading.time);
         self.governor
             .on_reading(origin, bearing, range, reading.time);
@@ -652,6 +653,26 @@ impl Navigator {
     /// The certainty grid.
     pub fn grid(&self) -> &CertaintyGrid {
         &self.grid
+    }
+
+    /// **The simulator's oracle** ([`crate::grid::GridSource::Truth`]): write the true
+    /// occupancy into the cone of `reading` (one already given to
+    /// [`on_reading`](Self::on_reading), which leaves the grid alone under this source);
+    /// `occupied(ix, iy, centre)` says whether an obstacle reaches into a cell. See
+    /// [`CertaintyGrid::write_truth`]. Does nothing under the sensor source.
+    pub fn write_truth(
+        &mut self,
+        reading: &Reading,
+        occupied: impl FnMut(usize, usize, crate::math::Vec2) -> bool,
+    ) {
+        let range = reading.range.filter(|&r| r <= self.max_range);
+        self.grid.write_truth(
+            reading.pose.position(),
+            reading.pose.theta + reading.angle,
+            range,
+            self.max_range,
+            occupied,
+        );
     }
 
     /// The reading table.

@@ -34,6 +34,14 @@ use crate::error::{ParamError, in_range, non_negative, positive};
 use crate::grid::CertaintyGrid;
 use crate::math::{Pose2, Vec2, angle_diff, heading_of, norm, sin_cos, sqrt, unit};
 
+/// Log-odds above the prior's from which a cell of a grid with evidence
+/// ([`crate::grid::GridUpdate::Bayes`]) blocks the robot's disc, whatever its CV: the
+/// navigators read where the echoes most likely came from, the governor does not bet on
+/// it. 1.2 (from the default prior 0.1 to about 0.27) was chosen on the generated worlds
+/// (issue 22): any echo's share (0.02) cost a fifth of the arrivals to halt the robot at
+/// every smear, a CV of 1 (p = 1/2) let 3-7 % of the runs collide.
+pub const ECHO_EVIDENCE: f32 = 1.2;
+
 /// Readings the governor remembers (the newest ones).
 pub const CONES: usize = 96;
 /// Positions of the robot's own path it remembers.
@@ -330,7 +338,8 @@ impl Governor {
     }
 
     /// Whether a disc of the robot's radius at `p` overlaps an occupied grid cell (the cell
-    /// as the square it is).
+    /// as the square it is): a CV of at least `occupied_cv`, or with log-odds evidence
+    /// ([`crate::grid::GridUpdate::Bayes`]) more than [`ECHO_EVIDENCE`] above the prior.
     fn blocked(&self, grid: &CertaintyGrid, p: Vec2) -> bool {
         let r = self.cfg.robot_radius;
         let s = grid.cell_size();
@@ -340,10 +349,18 @@ impl Governor {
         let Some(rect) = grid.window_bounds(p, cells | 1) else {
             return false;
         };
+        // With log-odds evidence, any echo's evidence above the prior blocks: an echo says
+        // "something on this arc", and the governor does not bet on which arc cell it was.
+        let suspect = grid.logodds().zip(grid.prior_logodds());
+        let width = grid.width();
         for iy in rect.iy0..rect.iy1 {
             let row = grid.row(iy);
             for ix in rect.ix0..rect.ix1 {
-                if row.get(ix).copied().unwrap_or(0) >= self.cfg.occupied_cv {
+                let echoed = suspect.is_some_and(|(l, prior)| {
+                    l.get(iy * width + ix)
+                        .is_some_and(|&x| x > prior + ECHO_EVIDENCE)
+                });
+                if echoed || row.get(ix).copied().unwrap_or(0) >= self.cfg.occupied_cv {
                     let c = grid.cell_center(ix, iy);
                     let dx = ((c.x - p.x).abs() - h).max(0.0);
                     let dy = ((c.y - p.y).abs() - h).max(0.0);

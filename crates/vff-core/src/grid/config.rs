@@ -8,7 +8,7 @@ use crate::math::Vec2;
 
 /// Beam-wide ("conical") variant of the HIMM update.
 ///
-/// When [`GridConfig::conical`] is set, [`CertaintyGrid::update_ray`] treats a reading as a
+/// When [`GridConfig::conical`] is set, [`CertaintyGrid::update_ray`](super::CertaintyGrid::update_ray) treats a reading as a
 /// cone of half-angle `half_angle` about the bearing instead of a single ray. Each cell is
 /// classified by its centre (angle to the axis at most `half_angle`, distance `d` to the
 /// sensor) and touched at most once per reading:
@@ -44,6 +44,106 @@ pub enum GridUpdate {
     Axis,
     /// `"cone"`: the beam-aware update of [`ConeUpdate`]; excludes [`GridConfig::conical`].
     Cone(ConeUpdate),
+    /// `"bayes"`: log-odds evidence with an unknown state ([`BayesUpdate`]); excludes
+    /// [`GridConfig::conical`].
+    Bayes(BayesUpdate),
+}
+
+/// Where the grid's evidence comes from (`grid.source`).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub enum GridSource {
+    /// `"sensor"`: each reading updates the grid by [`GridConfig::update`] (default).
+    #[default]
+    Sensor,
+    /// `"truth"`: **a diagnostic oracle, for the simulator only.** Each reading writes the
+    /// world's true occupancy into the cells of its cone up to its range (an echo's range
+    /// and half a cell, or the maximum range without one) instead of the sensor's evidence
+    /// ([`CertaintyGrid::write_truth`](super::CertaintyGrid::write_truth)): a cell that an
+    /// obstacle reaches into reads [`GridConfig::occupied_cv`], any other 0. Same sensor,
+    /// same schedule, same coverage: the ceiling of a perfect mapper. `update` is not
+    /// applied.
+    Truth {
+        /// Half-angle of the cone written, radians, in `[0, pi/2]`; 0 writes the cells the
+        /// axis crosses (exact rays).
+        half_angle: f64,
+    },
+}
+
+/// Log-odds evidence with an unknown state (`grid.update = "bayes"`), after Moravec & Elfes
+/// (1985) and Elfes (1989): each cell holds the log-odds `L = ln(p / (1 - p))` that it is
+/// occupied, clamped to `[logodds_min, logodds_max]`; a cell no reading has reached holds
+/// the prior's, `ln(prior / (1 - prior))`, and is "unknown".
+///
+/// A reading from `origin` along `bearing` classifies each cell of its cone by its centre,
+/// at angle `theta` from the axis and distance `d`, with the beam's two-way gain
+/// `g = beam::gain(theta, half_angle)` ([`crate::beam`]):
+/// - **free** (`d < r - cell_size / 2` with an echo at `r`, any `d` without one) and within
+///   the reach of a small reflector there, `d <= clear_range * g`: had the cell been
+///   occupied it would have answered with probability `p_detect * g`, and it did not:
+///   `L += ln(1 - p_detect * g)`;
+/// - **on the arc** (`|d - r| <= cell_size / 2`, and the cell holding the axis point at `r`):
+///   the echo came from one reflector on the arc (Elfes 1989). Arc cell `i` answers with
+///   the weight `a_i p_i` (`a_i = p_detect * g_i`, `p_i` its probability before the
+///   reading), and with `p_false` the echo came from none (multipath, crosstalk): the echo is
+///   `i`'s with the chance `q_i = a_i p_i / (p_false + sum_j a_j p_j)`, and then `i` is
+///   occupied, else it keeps what it had: `p_i' = q_i + (1 - q_i) p_i`. An echo from an arc
+///   of unknown cells is shared out over them; where the free evidence of other readings
+///   has already emptied most of the arc, it condenses on the cells that are left.
+///
+/// Readings from one viewpoint are not independent (Konolige 1997, "Improved occupancy grids
+/// for map building"): a turret's overlapping cones, or a ring's, see the same cells from
+/// the same place. A viewpoint lasts while the sensor stays within one cell of where it
+/// began and for at most [`BayesUpdate::VIEWPOINT_TIME`]; within one viewpoint each cell takes at most
+/// one free and one occupied update, so standing still does not harden a phantom.
+///
+/// What the navigators read stays a certainty value: `CV = round(occupied_cv * L /
+/// logodds_max)` for `L > 0` (more likely occupied than not), 0 otherwise: monotone in the
+/// probability, and unknown cells read 0 like free ones.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BayesUpdate {
+    /// The beam's -6 dB half-angle, radians, in `(0, pi/2]`: half of `sensor.beam_width`.
+    pub half_angle: f64,
+    /// Chance that an occupied cell on the axis, within reach, answers; in `(0, 1)`.
+    pub p_detect: f64,
+    /// Weight of "the echo came from no arc cell" (multipath, crosstalk) against an arc
+    /// cell's `p_detect * gain * p`; in `(0, 1)`.
+    pub p_false: f64,
+    /// Probability that a cell nobody has seen is occupied, in `(0, 1)`: most of a world is
+    /// free.
+    pub prior: f64,
+    /// On-axis range (m, `> 0`) out to which a small reflector answers: free evidence reaches
+    /// `clear_range * g` at gain `g`, and never past the reading's maximum range. Default
+    /// `+inf`: the sensor's maximum range.
+    pub clear_range: f64,
+    /// Lower clamp of the log-odds, below the prior's (default -4, p = 0.018): a cell known
+    /// free becomes occupied again after a few echoes when something moves in.
+    pub logodds_min: f32,
+    /// Upper clamp of the log-odds, `> 0` (default 3.5, p = 0.97); the CV scale's top.
+    pub logodds_max: f32,
+}
+
+impl BayesUpdate {
+    /// Longest a viewpoint lasts, s.
+    pub const VIEWPOINT_TIME: f64 = 1.0;
+
+    /// The log-odds of the prior, `ln(prior / (1 - prior))`.
+    pub fn prior_logodds(&self) -> f64 {
+        libm::log(self.prior / (1.0 - self.prior))
+    }
+}
+
+impl Default for BayesUpdate {
+    fn default() -> Self {
+        Self {
+            half_angle: 27.5_f64.to_radians(),
+            p_detect: 0.9,
+            p_false: 0.02,
+            prior: 0.2,
+            clear_range: f64::INFINITY,
+            logodds_min: -4.0,
+            logodds_max: 3.5,
+        }
+    }
 }
 
 /// Beam-aware ("cone") update, in the spirit of Moravec & Elfes (1985): a reading at range
@@ -90,7 +190,7 @@ pub struct Decay {
     pub interval: f64,
 }
 
-/// Parameters of a [`CertaintyGrid`].
+/// Parameters of a [`CertaintyGrid`](super::CertaintyGrid).
 ///
 /// The default is the published VFF setting on a 20 m x 20 m map centred on the world
 /// origin: 10 cm cells, `200 x 200` cells from `(-10, -10)`, CV `0..=15`, HIMM `+3 / -1`
@@ -114,8 +214,15 @@ pub struct GridConfig {
     /// Beam-wide unweighted update instead of the acoustic axis only; `None` = axis only
     /// (the paper). Only with [`GridUpdate::Axis`].
     pub conical: Option<ConicalUpdate>,
-    /// The update rule: along the axis (the paper, default) or the beam-aware cone.
+    /// The update rule: along the axis (the paper, default), the beam-aware cone, or
+    /// log-odds evidence.
     pub update: GridUpdate,
+    /// Where the evidence comes from: the readings (default) or the simulator's oracle.
+    pub source: GridSource,
+    /// The CV a cell known occupied reads with [`GridUpdate::Bayes`] or
+    /// [`GridSource::Truth`], `1..=cv_max` (default `cv_max`): each navigator reads the CV
+    /// on the scale that suits its law.
+    pub occupied_cv: u8,
     /// Time decay of all cells; `None` = no decay (the paper).
     pub decay: Option<Decay>,
 }
@@ -132,6 +239,8 @@ impl Default for GridConfig {
             decrement: 1,
             conical: None,
             update: GridUpdate::Axis,
+            source: GridSource::Sensor,
+            occupied_cv: 15,
             decay: None,
         }
     }
@@ -222,6 +331,25 @@ impl GridConfig {
                 ));
             }
         }
+        if let GridUpdate::Bayes(b) = self.update {
+            b.validate(self.conical)?;
+        }
+        if let GridSource::Truth { half_angle } = self.source
+            && !(half_angle.is_finite() && (0.0..=FRAC_PI_2).contains(&half_angle))
+        {
+            return Err(ParamError::new(
+                "grid.source.half_angle",
+                half_angle,
+                "an angle in [0, pi/2] radians",
+            ));
+        }
+        if self.occupied_cv == 0 || self.occupied_cv > self.cv_max {
+            return Err(ParamError::new(
+                "grid.occupied_cv",
+                f64::from(self.occupied_cv),
+                "an integer in 1..=cv_max",
+            ));
+        }
         if let Some(d) = self.decay {
             if d.amount == 0 {
                 return Err(ParamError::new(
@@ -231,6 +359,60 @@ impl GridConfig {
                 ));
             }
             let _ = positive("grid.decay.interval", d.interval)?;
+        }
+        Ok(())
+    }
+}
+
+impl BayesUpdate {
+    /// Check every field; errors name the `grid.*` key. `conical` is the grid's own.
+    pub fn validate(&self, conical: Option<ConicalUpdate>) -> Result<(), ParamError> {
+        if let Some(arc) = conical {
+            return Err(ParamError::new(
+                "grid.conical",
+                arc.half_angle,
+                "none with grid.update = \"bayes\" (the Bayesian update replaces the arc)",
+            ));
+        }
+        let h = self.half_angle;
+        if !(h.is_finite() && h > 0.0 && h <= FRAC_PI_2) {
+            return Err(ParamError::new(
+                "grid.update.half_angle",
+                h,
+                "an angle in (0, pi/2] radians",
+            ));
+        }
+        for (key, p) in [
+            ("grid.p_detect", self.p_detect),
+            ("grid.p_false", self.p_false),
+            ("grid.prior", self.prior),
+        ] {
+            if !(p > 0.0 && p < 1.0) {
+                return Err(ParamError::new(key, p, "a probability in (0, 1)"));
+            }
+        }
+        if self.clear_range.is_nan() || self.clear_range <= 0.0 {
+            return Err(ParamError::new(
+                "grid.clear_range",
+                self.clear_range,
+                "a range > 0 in metres",
+            ));
+        }
+        let (lo, hi) = (self.logodds_min, self.logodds_max);
+        let l0 = self.prior_logodds();
+        if !(lo.is_finite() && f64::from(lo) < l0) {
+            return Err(ParamError::new(
+                "grid.logodds_min",
+                f64::from(lo),
+                "a finite log-odds below the prior's",
+            ));
+        }
+        if !(hi.is_finite() && hi > 0.0) {
+            return Err(ParamError::new(
+                "grid.logodds_max",
+                f64::from(hi),
+                "a finite log-odds > 0",
+            ));
         }
         Ok(())
     }

@@ -37,14 +37,20 @@ use crate::error::ParamError;
 use crate::math::{Vec2, floor, sin_cos};
 
 mod axis;
+mod bayes;
 mod cone;
 mod config;
 mod decay;
 mod ray;
 #[cfg(test)]
 mod tests;
+#[cfg(test)]
+mod tests_bayes;
+mod truth;
 
-pub use config::{ConeUpdate, ConicalUpdate, Decay, GridConfig, GridUpdate};
+pub use config::{
+    BayesUpdate, ConeUpdate, ConicalUpdate, Decay, GridConfig, GridSource, GridUpdate,
+};
 pub use ray::{RayCell, RayCells};
 
 /// Largest number of cells a grid may have (`2^26`, 64 MiB of CVs).
@@ -100,6 +106,10 @@ pub struct CertaintyGrid {
     last_decay: Option<f64>,
     /// Counts the calls that may have changed a cell.
     revision: u64,
+    /// Log-odds evidence ([`GridUpdate::Bayes`], [`GridSource::Truth`]).
+    evidence: Option<bayes::Evidence>,
+    /// Time of the last reading (s), for [`update_ray`](Self::update_ray).
+    last_time: f64,
 }
 
 impl CertaintyGrid {
@@ -126,6 +136,8 @@ impl CertaintyGrid {
             cone_cos2,
             last_decay: None,
             revision: 0,
+            evidence: bayes::Evidence::for_config(&cfg),
+            last_time: f64::NAN,
         })
     }
 
@@ -229,8 +241,22 @@ impl CertaintyGrid {
     pub fn set_cv(&mut self, ix: usize, iy: usize, cv: u8) {
         let v = cv.min(self.cfg.cv_max);
         self.revision += 1;
-        if let Some(c) = self.index(ix, iy).and_then(|i| self.cells.get_mut(i)) {
+        let Some(i) = self.index(ix, iy) else {
+            return;
+        };
+        if let Some(c) = self.cells.get_mut(i) {
             *c = v;
+        }
+        // The evidence follows: the log-odds whose CV is `v`.
+        let occupied_cv = self.cfg.occupied_cv;
+        if let Some(ev) = self.evidence.as_mut()
+            && let Some(l) = ev.logodds.get_mut(i)
+        {
+            *l = if v == 0 {
+                ev.prior.min(0.0)
+            } else {
+                ev.max * f32::from(v.min(occupied_cv)) / f32::from(occupied_cv)
+            };
         }
     }
 
@@ -238,6 +264,45 @@ impl CertaintyGrid {
     pub fn clear(&mut self) {
         self.revision += 1;
         self.cells.fill(0);
+        if let Some(ev) = self.evidence.as_mut() {
+            ev.clear();
+        }
+    }
+
+    /// The log-odds that each cell is occupied, row-major like [`cells`](Self::cells); an
+    /// unknown cell holds the prior's ([`prior_logodds`](Self::prior_logodds)). `None` unless
+    /// the grid keeps evidence ([`GridUpdate::Bayes`] or [`GridSource::Truth`]).
+    pub fn logodds(&self) -> Option<&[f32]> {
+        self.evidence.as_ref().map(|e| e.logodds.as_slice())
+    }
+
+    /// The log-odds of a cell no reading has reached (the prior's); `None` without evidence.
+    pub fn prior_logodds(&self) -> Option<f32> {
+        self.evidence.as_ref().map(|e| e.prior)
+    }
+
+    /// The probability that cell `(ix, iy)` is occupied (the prior when unknown); `None`
+    /// outside the map or without evidence (see [`logodds`](Self::logodds)).
+    pub fn probability(&self, ix: usize, iy: usize) -> Option<f64> {
+        let i = self.index(ix, iy)?;
+        let l = self.evidence.as_ref()?.logodds.get(i)?;
+        Some(bayes::probability_of(f64::from(*l)))
+    }
+
+    /// Whether no reading has said anything about cell `(ix, iy)` yet (its log-odds are
+    /// exactly the prior's); `None` outside the map or without evidence: the axis and cone
+    /// updates cannot tell unknown from free.
+    pub fn is_unknown(&self, ix: usize, iy: usize) -> Option<bool> {
+        let i = self.index(ix, iy)?;
+        let ev = self.evidence.as_ref()?;
+        Some(*ev.logodds.get(i)? == ev.prior)
+    }
+
+    /// Number of unknown cells (see [`is_unknown`](Self::is_unknown)); `None` without
+    /// evidence.
+    pub fn unknown_count(&self) -> Option<usize> {
+        let ev = self.evidence.as_ref()?;
+        Some(ev.logodds.iter().filter(|&&l| l == ev.prior).count())
     }
 
     /// Number of cells with a CV above 0.
@@ -307,6 +372,23 @@ impl CertaintyGrid {
     /// [`ConicalUpdate`]); with [`GridUpdate::Cone`] the beam-aware rule of [`ConeUpdate`]
     /// applies. No allocation.
     pub fn update_ray(&mut self, origin: Vec2, bearing: f64, range: Option<f64>, max_range: f64) {
+        self.update_reading(origin, bearing, range, max_range, self.last_time);
+    }
+
+    /// [`update_ray`](Self::update_ray) for a reading taken at `time` (s): the Bayesian
+    /// update tells viewpoints apart by time as well as by place ([`BayesUpdate`]). A
+    /// non-finite time compares places only.
+    pub fn update_reading(
+        &mut self,
+        origin: Vec2,
+        bearing: f64,
+        range: Option<f64>,
+        max_range: f64,
+        time: f64,
+    ) {
+        if time.is_finite() {
+            self.last_time = time;
+        }
         if !(max_range.is_finite() && max_range > 0.0) {
             return;
         }
@@ -318,8 +400,15 @@ impl CertaintyGrid {
             Some(r) if r <= max_range => Some(r),
             _ => None,
         };
+        if matches!(self.cfg.source, GridSource::Truth { .. }) {
+            // The oracle writes the truth instead (`write_truth`).
+            return;
+        }
         self.revision += 1;
         match (self.cfg.update, self.cfg.conical) {
+            (GridUpdate::Bayes(b), _) => {
+                self.update_bayes(b, origin, bearing, echo, max_range, time);
+            }
             (GridUpdate::Cone(cone), _) => {
                 self.update_cone_weighted(cone, origin, bearing, echo, max_range);
             }

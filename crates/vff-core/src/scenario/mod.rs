@@ -62,10 +62,10 @@ pub use self::error::{ScenarioError, ScenarioErrorKind};
 pub use self::keys::{KeyInfo, schema_keys};
 pub use self::sections::{
     ConicalSetting, ControllerSection, EchoModelName, EscapeModeName, EscapeSection,
-    ForceSourceName, GridSection, GridUpdateName, MethodName, NavigatorSection, ObstacleKind,
-    ObstacleSpec, PathModeName, RobotSection, SafetySection, ScheduleSection, SensorKindName,
-    SensorSection, SimModeName, SimSection, TargetSection, TargetedCenterName, VffSection,
-    VfhSection, WorldSection, default_grid_update,
+    ForceSourceName, GridSection, GridSourceName, GridUpdateName, MethodName, NavigatorSection,
+    ObstacleKind, ObstacleSpec, PathModeName, RobotSection, SafetySection, ScheduleSection,
+    SensorKindName, SensorSection, SimModeName, SimSection, TargetSection, TargetedCenterName,
+    VffSection, VfhSection, WorldSection, default_grid_update,
 };
 
 use alloc::borrow::ToOwned;

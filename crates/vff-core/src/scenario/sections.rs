@@ -411,6 +411,19 @@ choice! {
         Axis = "axis",
         /// `"cone"`: the beam-aware update over the whole cone ([`crate::grid::ConeUpdate`]).
         Cone = "cone",
+        /// `"bayes"`: log-odds evidence with an unknown state ([`crate::grid::BayesUpdate`]).
+        Bayes = "bayes",
+    }
+}
+
+choice! {
+    /// `grid.source` as written.
+    pub enum GridSourceName {
+        /// `"sensor"`: the readings' evidence (default).
+        Sensor = "sensor",
+        /// `"truth"`: the simulator's diagnostic oracle, the true occupancy of each reading's
+        /// cone ([`crate::grid::GridSource::Truth`]).
+        Truth = "truth",
     }
 }
 
@@ -460,9 +473,26 @@ section! {
         conical: ConicalSetting,
         /// Conical update with this half-angle in degrees.
         conical_deg: f64,
-        /// The update rule: `"axis"` or `"cone"` (half-angle `sensor.beam_width / 2`). Default:
-        /// [`default_grid_update`] of `sensor.kind`. `"cone"` excludes `conical`.
+        /// The update rule: `"axis"`, `"cone"` or `"bayes"` (half-angle `sensor.beam_width /
+        /// 2`). Default: [`default_grid_update`] of `sensor.kind`. `"cone"` and `"bayes"`
+        /// exclude `conical`.
         update: GridUpdateName,
+        /// Where the evidence comes from: `"sensor"` (default) or `"truth"`, a diagnostic
+        /// oracle that writes the true occupancy into each reading's cone (simulator only).
+        source: GridSourceName,
+        /// The CV a cell known occupied reads with `"bayes"` or `"truth"`, 1..=cv_max.
+        /// Default: 15 for VFH+, 15 for VFF.
+        occupied_cv: i64,
+        /// `"bayes"`: chance that an occupied cell on the axis answers, in (0, 1). Default 0.9.
+        p_detect: f64,
+        /// `"bayes"`: chance of an echo from an arc of free cells, in (0, 1). Default 0.05.
+        p_false: f64,
+        /// `"bayes"`: probability that a cell nobody has seen is occupied, in (0, 1). Default
+        /// 0.1.
+        prior: f64,
+        /// `"bayes"`: on-axis range (m) out to which a small reflector answers; free evidence
+        /// reaches it times the beam gain. Default: `sensor.max_range`.
+        clear_range: f64,
         /// CV removed per decay interval; giving it (or `decay_interval`) enables decay.
         decay_amount: i64,
         /// Decay interval, s.

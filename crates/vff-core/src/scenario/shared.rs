@@ -36,13 +36,15 @@ use super::check::Checker;
 use super::location::LineIndex;
 use super::{
     ConicalSetting, ControllerSection, EscapeModeName, EscapeSection, ForceSourceName, GridSection,
-    GridUpdateName, MethodName, NavigatorSection, SafetySection, ScenarioError, ScenarioErrorKind,
-    ScheduleSection, SensorKindName, TargetedCenterName, VffSection, VfhSection,
+    GridSourceName, GridUpdateName, MethodName, NavigatorSection, SafetySection, ScenarioError,
+    ScenarioErrorKind, ScheduleSection, SensorKindName, TargetedCenterName, VffSection, VfhSection,
     default_grid_update,
 };
 use crate::control::{ControllerParams, ObstacleSlowdown};
 use crate::escape::{EscapeConfig, EscapeMode};
-use crate::grid::{ConeUpdate, ConicalUpdate, Decay, GridConfig, GridUpdate};
+use crate::grid::{
+    BayesUpdate, ConeUpdate, ConicalUpdate, Decay, GridConfig, GridSource, GridUpdate,
+};
 use crate::math::Vec2;
 use crate::navigator::Method;
 use crate::readings::ReadingConfig;
@@ -86,6 +88,10 @@ const SCENARIO_ONLY: &[(&str, &str)] = &[
     (
         "schedule.settle_time",
         "on the robot it is turret.settle_time",
+    ),
+    (
+        "grid.source",
+        "the robot maps its own readings: the oracle is the simulator's",
     ),
 ];
 
@@ -347,6 +353,17 @@ pub fn grid(
     };
     let update = match g.update.unwrap_or_else(|| default_grid_update(kind)) {
         GridUpdateName::Axis => GridUpdate::Axis,
+        GridUpdateName::Bayes => {
+            let d = BayesUpdate::default();
+            GridUpdate::Bayes(BayesUpdate {
+                half_angle,
+                p_detect: g.p_detect.unwrap_or(d.p_detect),
+                p_false: g.p_false.unwrap_or(d.p_false),
+                prior: g.prior.unwrap_or(d.prior),
+                clear_range: g.clear_range.unwrap_or(d.clear_range),
+                ..d
+            })
+        }
         GridUpdateName::Cone => {
             if g.update.is_some() && (g.conical.is_some() || g.conical_deg.is_some()) {
                 let arc = if g.conical_deg.is_some() {
@@ -372,6 +389,29 @@ pub fn grid(
             }
         }
     };
+    let bayes = matches!(update, GridUpdate::Bayes(_));
+    let truth = g.source == Some(GridSourceName::Truth);
+    for (key, given, applies) in [
+        ("grid.p_detect", g.p_detect.is_some(), bayes),
+        ("grid.p_false", g.p_false.is_some(), bayes),
+        ("grid.prior", g.prior.is_some(), bayes),
+        ("grid.clear_range", g.clear_range.is_some(), bayes),
+        ("grid.occupied_cv", g.occupied_cv.is_some(), bayes || truth),
+    ] {
+        if given && !applies {
+            let what = if key == "grid.occupied_cv" {
+                "grid.update = \"bayes\" or grid.source = \"truth\""
+            } else {
+                "grid.update = \"bayes\""
+            };
+            return Err(SectionError::new(
+                key,
+                None,
+                ScenarioErrorKind::Conflict,
+                format!("{key} applies only with {what}"),
+            ));
+        }
+    }
     let decay = if g.decay_amount.is_some() || g.decay_interval.is_some() {
         let (Some(_), Some(interval)) = (g.decay_amount, g.decay_interval) else {
             let missing = if g.decay_amount.is_none() {
@@ -403,6 +443,17 @@ pub fn grid(
         decrement: byte("grid.decrement", g.decrement, d.decrement)?,
         conical,
         update,
+        source: match g.source.unwrap_or(GridSourceName::Sensor) {
+            GridSourceName::Sensor => GridSource::Sensor,
+            GridSourceName::Truth => GridSource::Truth {
+                half_angle: if kind == SensorKindName::Ideal {
+                    0.0
+                } else {
+                    half_angle
+                },
+            },
+        },
+        occupied_cv: threshold("grid.occupied_cv", g.occupied_cv, d.occupied_cv)?,
         decay,
     })
 }
@@ -545,7 +596,7 @@ pub fn check_robot_sections(text: &str, file: &str) -> Result<(), ScenarioError>
             .find(|f| f.key == name)
             .map(|f| f.ty)
             .unwrap_or(super::keys::Ty::Table(&[]));
-        checker.value(name, v, fields)?;
+        // A key the robot does not take is said so before its value's type is judged.
         if let DeValue::Table(t) = v.get_ref() {
             let mut written: Vec<_> = t.iter().collect();
             written.sort_by_key(|(k, _)| k.span().start);
@@ -565,6 +616,7 @@ pub fn check_robot_sections(text: &str, file: &str) -> Result<(), ScenarioError>
                 }
             }
         }
+        checker.value(name, v, fields)?;
     }
     Ok(())
 }

@@ -9,6 +9,7 @@ use super::{
     SimError, SimMode, check,
 };
 use crate::control::{Command, Controller};
+use crate::grid::GridSource;
 use crate::kinematics::unicycle_rhs;
 use crate::math::{Pose2, Vec2, norm, unit, wrap_angle};
 use crate::metrics::{MetricsInput, Outcome, Sample, compute};
@@ -161,8 +162,11 @@ pub(super) fn run(setup: &Setup, observer: &mut dyn Observer) -> Result<RunResul
     let options = OdeOptions::<3>::with_tolerances(setup.sim.rtol, setup.sim.atol);
     options.validate()?;
     let rk = Rk23::new(options)?;
+    let truth = matches!(nav.grid().config().source, GridSource::Truth { .. })
+        .then(|| Truth::of(setup, nav.grid()));
     let mut sim = Sim {
         setup,
+        truth,
         nav,
         rk,
         rng: SimRng::new(setup.sim.seed),
@@ -219,6 +223,37 @@ pub(super) fn run(setup: &Setup, observer: &mut dyn Observer) -> Result<RunResul
     })
 }
 
+/// The true occupancy of the grid's cells for the oracle ([`GridSource::Truth`]): a cell is
+/// occupied when an obstacle comes within half a cell of its centre.
+enum Truth {
+    /// A world without moving obstacles: one flag per cell, row-major, made at the start.
+    Static(Vec<bool>),
+    /// A world with moving obstacles: asked of the world at each reading's time.
+    Moving,
+}
+
+impl Truth {
+    /// The truth of `setup`'s world on the grid `grid`.
+    fn of(setup: &Setup, grid: &crate::grid::CertaintyGrid) -> Self {
+        let world = &setup.world;
+        if world
+            .obstacles()
+            .iter()
+            .any(|o| !matches!(o.motion(), Motion::Static))
+        {
+            return Truth::Moving;
+        }
+        let half_cell = 0.5 * grid.cell_size();
+        let mut mask = Vec::with_capacity(grid.width() * grid.height());
+        for iy in 0..grid.height() {
+            for ix in 0..grid.width() {
+                mask.push(world.distance(grid.cell_center(ix, iy), 0.0) <= half_cell);
+            }
+        }
+        Truth::Static(mask)
+    }
+}
+
 /// The state of one run.
 struct Sim<'a> {
     setup: &'a Setup,
@@ -235,6 +270,8 @@ struct Sim<'a> {
     histograms: Vec<HistogramFrame>,
     next_histogram: f64,
     dense: DenseSolution<3>,
+    /// The oracle's true occupancy, with [`GridSource::Truth`].
+    truth: Option<Truth>,
 }
 
 impl Sim<'_> {
@@ -353,12 +390,23 @@ impl Sim<'_> {
         observer: &mut dyn Observer,
     ) -> Result<(), SimError> {
         let bearing = pose.theta + angle;
-        let _ = self.nav.on_reading(Reading {
+        let reading = Reading {
             pose,
             time: t,
             angle,
             range,
-        })?;
+        };
+        let _ = self.nav.on_reading(reading)?;
+        if let Some(truth) = &self.truth {
+            let world = &self.setup.world;
+            let half_cell = 0.5 * self.nav.grid().cell_size();
+            let width = self.nav.grid().width();
+            self.nav
+                .write_truth(&reading, |ix, iy, centre| match truth {
+                    Truth::Static(mask) => mask.get(iy * width + ix).copied().unwrap_or(false),
+                    Truth::Moving => world.distance(centre, t) <= half_cell,
+                });
+        }
         let rec = ReadingRecord {
             t,
             angle,

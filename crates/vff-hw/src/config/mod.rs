@@ -261,9 +261,11 @@ impl Config {
             // The SRF-08's cone: 55 degrees wide.
             beam_half_angle: 27.5f64.to_radians(),
         };
-        // The cone update's half-angle is the sensor's.
-        if let GridUpdate::Cone(cone) = &mut n.grid.update {
-            cone.half_angle = n.layout.beam_half_angle;
+        // The cone's and the Bayesian update's half-angle is the sensor's.
+        match &mut n.grid.update {
+            GridUpdate::Cone(cone) => cone.half_angle = n.layout.beam_half_angle,
+            GridUpdate::Bayes(bayes) => bayes.half_angle = n.layout.beam_half_angle,
+            GridUpdate::Axis => {}
         }
         n.set_robot_radius(self.robot.radius);
         n
