@@ -32,7 +32,8 @@
 //! - [`sonar`]: the SRF-08-like sensor model and the seeded RNG; [`beam`]: its beam pattern;
 //! - [`rosmap`]: ROS `map_server` maps (parsing only; the caller reads the files);
 //! - [`sim`]: the closed loop, sampled (the robot as built) or continuous (the paper's
-//!   `ode23` model); [`metrics`]: the outcome and metrics of a run;
+//!   `ode23` model); [`metrics`]: the outcome and metrics of a run; [`map_score`]: how
+//!   well the certainty grid maps the world (precision, recall, false blocking);
 //! - `scenario` (feature `scenario`): the TOML scenario format and the built-in scenarios.
 //!
 //! Run logs (MCAP) are written by the std layer, `vff-io`'s `record` module.
@@ -52,6 +53,7 @@ pub mod error;
 pub mod escape;
 pub mod grid;
 pub mod kinematics;
+pub mod map_score;
 pub mod math;
 pub mod metrics;
 pub mod navigator;
