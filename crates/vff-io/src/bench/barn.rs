@@ -166,6 +166,7 @@ pub fn suite_worlds() -> Result<Vec<SuiteWorld>, String> {
             map: None,
             rules: Rules {
                 reference_length: w.path_length,
+                reference_path: w.path.as_slice().into(),
                 expected: None,
             },
         })

@@ -35,11 +35,16 @@ pub fn suite_worlds() -> Result<Vec<SuiteWorld>, String> {
                 None => return Err(format!("no built-in scenario `{name}`")),
             };
             let setup = scenario.to_setup().map_err(|e| e.to_string())?;
+            let path = shortest_path(&setup);
             Ok(SuiteWorld {
                 suite: "classic",
                 world: name.to_owned(),
                 rules: Rules {
-                    reference_length: reference_length(&setup),
+                    reference_length: path.as_deref().map_or_else(
+                        || (setup.target - setup.robot.start.position()).norm(),
+                        path_length,
+                    ),
+                    reference_path: path.unwrap_or_default().into(),
                     expected: Some(expected(name)),
                 },
                 scenario,
@@ -49,9 +54,10 @@ pub fn suite_worlds() -> Result<Vec<SuiteWorld>, String> {
         .collect()
 }
 
-/// The shortest path from the start to the target through the free space at `t = 0` (the
-/// straight line if the search finds none).
-fn reference_length(setup: &vff_core::sim::Setup) -> f64 {
+/// The shortest path from the start to the target through the free space at `t = 0`, if
+/// the search finds one (the reference length is then the straight line, and the world has
+/// no reference path).
+fn shortest_path(setup: &vff_core::sim::Setup) -> Option<Vec<Vec2>> {
     let start = setup.robot.start.position();
     let goal = setup.target;
     let (mut min, mut max) = (start.inf(&goal), start.sup(&goal));
@@ -63,7 +69,6 @@ fn reference_length(setup: &vff_core::sim::Setup) -> f64 {
     let r = setup.robot.radius;
     let free = FreeGrid::of_world(&setup.world, min - pad, max + pad, RESOLUTION, r);
     free.shortest_path(start, goal)
-        .map_or_else(|| (goal - start).norm(), |p| path_length(&p))
 }
 
 #[cfg(test)]

@@ -367,6 +367,7 @@ pub fn suite_worlds(p: &GenParams) -> Result<Vec<SuiteWorld>, String> {
                 map: None,
                 rules: Rules {
                     reference_length: path_length(&path),
+                    reference_path: path.into(),
                     expected: None,
                 },
             })

@@ -759,6 +759,7 @@ mod tests {
                 map: None,
                 rules: suite::Rules {
                     reference_length: paths::path_length(&path),
+                    reference_path: path.into(),
                     expected: None,
                 },
             }],

@@ -9,6 +9,7 @@ use core::fmt;
 use core::str::FromStr;
 use std::sync::Arc;
 
+use vff_core::Vec2;
 use vff_core::rosmap::OccupancyMap;
 use vff_core::scenario::Scenario;
 
@@ -112,6 +113,11 @@ pub struct Rules {
     /// Length of the reference (shortest) path from the start to the goal, m: the optimal
     /// time of the score is this over a speed.
     pub reference_length: f64,
+    /// The reference path itself, m: a polyline from the start to the goal (BARN's own, or
+    /// the shortest path the reference length comes from); empty when the world has none.
+    /// Shared, so that clones of the rules stay cheap. The map's false blocking is measured
+    /// along it.
+    pub reference_path: Arc<[Vec2]>,
     /// The outcome the world is meant to show (the classic suite), if any.
     pub expected: Option<&'static str>,
 }

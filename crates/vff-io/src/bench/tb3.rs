@@ -121,6 +121,7 @@ pub fn suite_worlds() -> Result<Vec<SuiteWorld>, String> {
                 map: Some(Arc::clone(map)),
                 rules: Rules {
                     reference_length: path_length(&path),
+                    reference_path: path.into(),
                     expected: None,
                 },
             })
