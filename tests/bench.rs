@@ -53,6 +53,19 @@ fn a_smoke_bench_over_every_suite_writes_its_files_and_threads_do_not_change_the
     assert_eq!(suites, ["barn", "tb3", "generated", "classic"]);
     let classic = &summary["summaries"][3];
     assert_eq!(classic["as_expected"]["count"], 2, "{classic}");
+    // Every suite measures its map; the three with a reference path their false blocking.
+    for s in summary["summaries"].as_array().unwrap() {
+        let keys = [
+            "mean_map_precision",
+            "mean_map_recall",
+            "mean_false_blocking",
+        ];
+        let n = if s["suite"] == "classic" { 2 } else { 3 };
+        for k in &keys[..n] {
+            let x = s[k].as_f64().unwrap_or(f64::NAN);
+            assert!((0.0..=1.0).contains(&x), "{k}: {s}");
+        }
+    }
 
     let mut two = SMOKE.to_vec();
     two.extend(["--threads", "2", "--out", "two", "--quiet"]);
@@ -68,6 +81,11 @@ fn a_smoke_bench_over_every_suite_writes_its_files_and_threads_do_not_change_the
     );
     assert_eq!(runs_one.lines().count(), 1 + 9);
     assert!(runs_one.starts_with("suite,world,configuration,seed,outcome,"));
+    let header = runs_one.lines().next().unwrap();
+    assert!(
+        header.ends_with(",error,map_precision,map_recall,false_blocking"),
+        "{header}"
+    );
     for f in [
         "summary.csv",
         "outcomes.svg",

@@ -36,15 +36,26 @@ reference path / 2 m/s, `score_vmax` with t_opt = reference path / controller.v_
 
 Output, in --out DIR (created if missing):
   runs.csv              one row per run: suite, world, configuration, seed, outcome, times,
-                        path ratio, min clearance, zigzag, both scores, readings per second
+                        path ratio, min clearance, zigzag, both scores, readings per second,
+                        and the map's precision, recall and false blocking (see below)
   summary.csv           per suite and configuration: rates with 95 % Wilson intervals, mean
-                        scores, median time to goal
+                        scores, median time to goal, mean map figures
   outcomes.svg          the rates side by side
-  sheet-SUITE-CONF.svg  a contact sheet: every world with its path, coloured by outcome
+  sheet-SUITE-CONF.svg  a contact sheet: every world with the final map (orange, CV > 0) over
+                        its obstacles and its path, coloured by outcome
   logs/NAME.mcap        with --record-all: every run's MCAP log (NAME: the world, then the
                         configuration when there are several, then the seed when runs
                         repeat), for Foxglove or `vff inspect`
 The table of the summary goes to stdout (--json: the summary as JSON).
+
+The map's figures, over the cells the readings' cones covered (s: the cell size):
+  map_precision   marked cells (CV > 0) of the final map within s of an obstacle surface,
+                  over all marked cells
+  map_recall      truly occupied cells (centre within s sqrt(2)/2 of a surface) with a marked
+                  cell within one cell, over all truly occupied cells
+  false_blocking  once a second, the reference path's corridor (robot radius wide, obstacles
+                  and their neighbour cells left out) within 2 m of the robot: the share the
+                  map marked at the time
 
 Results do not depend on --threads. Ctrl-C stops the runs and writes what finished.
 --export DIR writes the selected worlds as scenario files (DIR/barn-0.toml, ...) and runs

@@ -166,6 +166,9 @@ fn columns<'py>(py: Python<'py>, rows: &[Row]) -> PyResult<Bound<'py, PyDict>> {
             "v_max" => d.set_item(col, num(&|r| r.v_max))?,
             "readings_per_second" => d.set_item(col, num(&|r| r.readings_per_second))?,
             "final_distance" => d.set_item(col, num(&|r| r.final_distance))?,
+            "map_precision" => d.set_item(col, num(&|r| r.map_precision))?,
+            "map_recall" => d.set_item(col, num(&|r| r.map_recall))?,
+            "false_blocking" => d.set_item(col, num(&|r| r.false_blocking))?,
             other => {
                 return Err(VffError::new_err(format!(
                     "internal error in vff: runs.csv column `{other}` has no Python column"

@@ -17,6 +17,11 @@
 //! `score` with the challenge's `t_opt = reference_length / 2 m/s`, and `score_vmax` with
 //! `t_opt = reference_length / v_max` of the robot in use.
 //!
+//! Beside its outcome, each run measures its own map ([`vff_core::map_score`]): the final
+//! certainty grid's precision and recall against the true world over the area the sensor
+//! covered, and how often the cells of the reference path's corridor near the robot were
+//! marked occupied on the way (false blocking).
+//!
 //! Runs are independent and deterministic: a row depends only on its world, configuration
 //! and seed, never on the thread count or the order in which the threads take the runs.
 
@@ -35,14 +40,17 @@ use core::sync::atomic::AtomicBool;
 use core::time::Duration;
 
 use std::path::Path;
+use vff_core::grid::{CertaintyGrid, GridUpdate};
+use vff_core::map_score::{MapQuality, MapScore};
 use vff_core::metrics::Outcome;
 use vff_core::scenario::{Scenario, ScenarioError};
 
-use vff_core::sim::{RunResult, run as simulate};
+use vff_core::sim::{RunResult, Setup, run as simulate};
 
 use crate::load::file_safe_name;
 use crate::pool::{self, CancelObserver, SpawnError};
 use crate::record::{RecordOptions, Recorder};
+pub use pictures::FinalMap;
 pub use stats::{Rate, score, wilson};
 pub use suite::{Suite, SuiteWorld, WorldFilter};
 
@@ -319,8 +327,19 @@ pub struct Row {
     pub final_distance: f64,
     /// Why the run could not be made (`outcome = "error"`).
     pub error: Option<String>,
+    /// Of the final map's marked cells in the covered area, the fraction within one cell
+    /// size of an obstacle surface (NaN: none marked); see [`vff_core::map_score`].
+    pub map_precision: f64,
+    /// Of the truly occupied cells in the covered area, the fraction with a marked cell of the
+    /// final map within one cell (NaN: none).
+    pub map_recall: f64,
+    /// Of the reference corridor's cells within 2 m of the robot, checked once a second, the
+    /// fraction the map marked occupied at the time (NaN: no reference path).
+    pub false_blocking: f64,
     /// The path, thinned to at most [`PATH_POINTS`] points, m (for the pictures).
     pub path: Vec<[f32; 2]>,
+    /// The final certainty grid's marked cells (for the pictures); `None` for an error.
+    pub map: Option<FinalMap>,
 }
 
 impl Row {
@@ -378,8 +397,15 @@ pub fn run_job_recorded(
     };
     row.v_max = setup.navigator.controller.v_max;
     let mut cancel = CancelObserver { cancel };
+    let mut score = match map_score(&setup, &w.rules.reference_path) {
+        Ok(s) => s,
+        Err(e) => {
+            row.error = Some(e);
+            return Some(row);
+        }
+    };
     let result = match logs {
-        None => simulate(&setup, &mut cancel),
+        None => simulate(&setup, &mut (&mut cancel, &mut score)),
         Some(dir) => {
             let path = dir.join(log_name(plan, job));
             let options = RecordOptions {
@@ -393,7 +419,7 @@ pub fn run_job_recorded(
                     return Some(row);
                 }
             };
-            let result = simulate(&setup, &mut (&mut cancel, &mut rec));
+            let result = simulate(&setup, &mut (&mut cancel, (&mut rec, &mut score)));
             if let Err(e) = rec.finish() {
                 row.error = Some(format!("the log {} failed: {e}", path.display()));
                 return Some(row);
@@ -410,7 +436,46 @@ pub fn run_job_recorded(
         }
     };
     fill(&mut row, &result, setup.target);
+    let quality = score.finish(&result.grid, result.outcome.time());
+    fill_map(&mut row, &quality, &result.grid);
     Some(row)
+}
+
+/// The instrument that measures a run's map: its covered area takes the cone the grid
+/// update uses ([`covered_half_angle`]), its corridor the robot's radius about
+/// `reference_path`.
+pub fn map_score<'w>(
+    setup: &'w Setup,
+    reference_path: &[vff_core::Vec2],
+) -> Result<MapScore<'w>, String> {
+    let grid = CertaintyGrid::new(setup.navigator.grid).map_err(|e| e.to_string())?;
+    Ok(MapScore::new(
+        &setup.world,
+        &grid,
+        reference_path,
+        setup.robot.radius,
+        covered_half_angle(setup),
+        setup.sonar.max_range,
+    ))
+}
+
+/// The half-angle (rad) of the cone one reading updates in the grid, and so covers: the cone
+/// update's or the conical arc's; 0 for the paper's update along the acoustic axis (the
+/// default with the ideal sensor's exact rays).
+pub fn covered_half_angle(setup: &Setup) -> f64 {
+    let g = &setup.navigator.grid;
+    match g.update {
+        GridUpdate::Cone(c) => c.half_angle,
+        GridUpdate::Axis => g.conical.map_or(0.0, |c| c.half_angle),
+    }
+}
+
+/// The map's figures and its picture into `row`.
+fn fill_map(row: &mut Row, quality: &MapQuality, grid: &CertaintyGrid) {
+    row.map_precision = quality.precision;
+    row.map_recall = quality.recall;
+    row.false_blocking = quality.false_blocking;
+    row.map = Some(FinalMap::of_grid(grid));
 }
 
 /// The file name of a job's log: the world, then the configuration's label when the plan
@@ -575,7 +640,11 @@ fn error_row(w: &SuiteWorld, c: &Configuration, seed: u64) -> Row {
         readings_per_second: f64::NAN,
         final_distance: f64::NAN,
         error: None,
+        map_precision: f64::NAN,
+        map_recall: f64::NAN,
+        false_blocking: f64::NAN,
         path: Vec::new(),
+        map: None,
     }
 }
 
@@ -608,6 +677,12 @@ pub struct Summary {
     pub median_time_to_goal: f64,
     /// Mean readings per second.
     pub mean_readings_per_second: f64,
+    /// Mean map precision, over the runs where it is finite (NaN: none).
+    pub mean_map_precision: f64,
+    /// Mean map recall, over the runs where it is finite (NaN: none).
+    pub mean_map_recall: f64,
+    /// Mean false blocking, over the runs where it is finite (NaN: none).
+    pub mean_false_blocking: f64,
 }
 
 /// Summaries of `rows` per suite and configuration, in the order they first appear.
@@ -641,6 +716,12 @@ pub fn summary(rows: &[Row]) -> Vec<Summary> {
             let scores: Vec<f64> = made.iter().map(|r| r.score).collect();
             let scores_v: Vec<f64> = made.iter().map(|r| r.score_vmax).collect();
             let rps: Vec<f64> = made.iter().map(|r| r.readings_per_second).collect();
+            let finite = |f: fn(&Row) -> f64| -> Vec<f64> {
+                made.iter()
+                    .map(|r| f(r))
+                    .filter(|x| x.is_finite())
+                    .collect()
+            };
             Summary {
                 suite,
                 configuration: configuration.to_owned(),
@@ -656,6 +737,9 @@ pub fn summary(rows: &[Row]) -> Vec<Summary> {
                 mean_score_vmax: stats::mean(&scores_v),
                 median_time_to_goal: stats::median(&mut times),
                 mean_readings_per_second: stats::mean(&rps),
+                mean_map_precision: stats::mean(&finite(|r| r.map_precision)),
+                mean_map_recall: stats::mean(&finite(|r| r.map_recall)),
+                mean_false_blocking: stats::mean(&finite(|r| r.false_blocking)),
             }
         })
         .collect()
@@ -845,6 +929,52 @@ mod tests {
             assert!(e.starts_with("cannot record the run:"), "{e}");
             assert!(e.contains("no/such/folder"), "{e}");
         }
+    }
+
+    #[test]
+    fn a_barn_run_with_the_rotating_sonar_measures_its_map() {
+        let spec = BenchSpec {
+            suites: vec![Suite::Barn],
+            overrides: vec![
+                ("sensor.kind".to_owned(), "rotating".to_owned()),
+                ("sim.t_max".to_owned(), "30".to_owned()),
+            ],
+            worlds: "0".parse().unwrap(),
+            ..BenchSpec::default()
+        };
+        let plan = plan(&spec).unwrap();
+        assert!(plan.worlds[0].rules.reference_path.len() > 10);
+        let cancel = AtomicBool::new(false);
+        let row = run_job(&plan, &plan.jobs[0], &cancel).unwrap();
+        assert!(row.error.is_none(), "{row:?}");
+        for (name, x) in [
+            ("map_precision", row.map_precision),
+            ("map_recall", row.map_recall),
+            ("false_blocking", row.false_blocking),
+        ] {
+            assert!((0.0..=1.0).contains(&x), "{name} = {x}");
+        }
+        let map = row.map.as_ref().unwrap();
+        assert!(map.marked_cells() > 0);
+        // The columns are the last three of runs.csv, and their summary means are finite.
+        let csv = report::runs_csv(core::slice::from_ref(&row));
+        let mut lines = csv.lines();
+        let head: Vec<&str> = lines.next().unwrap().split(',').collect();
+        let line: Vec<&str> = lines.next().unwrap().split(',').collect();
+        assert_eq!(
+            head[head.len() - 3..],
+            ["map_precision", "map_recall", "false_blocking"]
+        );
+        for v in &line[line.len() - 3..] {
+            assert!(v.parse::<f64>().unwrap().is_finite(), "{v}");
+        }
+        let s = summary(core::slice::from_ref(&row));
+        assert_eq!(s[0].mean_map_precision, row.map_precision);
+        assert_eq!(s[0].mean_false_blocking, row.false_blocking);
+        // The contact sheet draws the map.
+        let w = &plan.worlds[0];
+        let sheet = pictures::contact_sheet("t", &[w], &[&row]);
+        assert!(sheet.contains(pictures::MAP_COLOUR), "no map drawn");
     }
 
     #[test]

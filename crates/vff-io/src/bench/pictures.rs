@@ -1,10 +1,12 @@
 //! The benchmark's pictures, as SVG text: `outcomes.svg` (the outcome rates of every suite
 //! and configuration side by side, with their 95 % intervals) and a contact sheet per suite
-//! and configuration (every world small, with the path driven, coloured by outcome).
+//! and configuration (every world small, with the robot's final map over the true obstacles
+//! and the path driven, coloured by outcome).
 
 use core::fmt::Write as _;
 
 use vff_core::Vec2;
+use vff_core::grid::CertaintyGrid;
 use vff_core::world::{Geometry, World};
 
 use super::report::OUTCOMES;
@@ -22,6 +24,129 @@ pub fn outcome_colour(outcome: &str) -> &'static str {
 }
 
 const OBSTACLE: &str = "#283a5c";
+
+/// The colour of the robot's final map on the contact sheets (its opacity grows with the CV).
+pub const MAP_COLOUR: &str = "#f08c00";
+
+/// The shades of the final map on the contact sheets: CVs are binned into this many levels.
+pub const MAP_SHADES: u8 = 4;
+
+/// A row of cells of one CV in a [`FinalMap`]: `len` cells from column `ix` in row `iy`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct CellRun {
+    /// The first column.
+    pub ix: u32,
+    /// The row (0 at the lowest y).
+    pub iy: u32,
+    /// Number of cells, `>= 1`.
+    pub len: u32,
+    /// Their CV, `>= 1`.
+    pub cv: u8,
+}
+
+/// A run's final certainty grid, kept small for the contact sheets: the grid's geometry and
+/// its marked cells (CV > 0) as runs of equal CV along each row (an empty map is a few
+/// bytes).
+#[derive(Debug, Clone, PartialEq)]
+pub struct FinalMap {
+    /// World position of the lower-left corner of cell `(0, 0)`, m.
+    pub origin: Vec2,
+    /// Side of a cell, m.
+    pub cell_size: f64,
+    /// The grid's largest CV.
+    pub cv_max: u8,
+    /// The marked cells, row by row from the lowest, left to right.
+    pub runs: Vec<CellRun>,
+}
+
+impl FinalMap {
+    /// The marked cells of `grid`.
+    pub fn of_grid(grid: &CertaintyGrid) -> Self {
+        let w = grid.width().max(1);
+        let mut runs = Vec::new();
+        for (iy, row) in grid.cells().chunks(w).enumerate() {
+            let mut ix = 0;
+            while ix < row.len() {
+                let cv = row[ix];
+                let start = ix;
+                while ix < row.len() && row[ix] == cv {
+                    ix += 1;
+                }
+                if cv > 0 {
+                    runs.push(CellRun {
+                        ix: start as u32,
+                        iy: iy as u32,
+                        len: (ix - start) as u32,
+                        cv,
+                    });
+                }
+            }
+        }
+        runs.shrink_to_fit();
+        Self {
+            origin: grid.origin(),
+            cell_size: grid.cell_size(),
+            cv_max: grid.cv_max(),
+            runs,
+        }
+    }
+
+    /// Number of marked cells.
+    pub fn marked_cells(&self) -> usize {
+        self.runs.iter().map(|r| r.len as usize).sum()
+    }
+
+    /// The shade (`1..=MAP_SHADES`) of `cv`.
+    fn shade(&self, cv: u8) -> u8 {
+        let max = u32::from(self.cv_max.max(1));
+        let level = (u32::from(cv.min(self.cv_max)) * u32::from(MAP_SHADES)).div_ceil(max);
+        level.clamp(1, u32::from(MAP_SHADES)) as u8
+    }
+
+    /// The map inside the box `[min, max]` (m) as SVG paths, one per shade, each cell run
+    /// (adjacent runs of one shade merged) a rectangle; `px` maps metres to the picture.
+    fn svg(&self, svg: &mut String, min: Vec2, max: Vec2, px: &impl Fn(Vec2) -> (f64, f64)) {
+        let s = self.cell_size;
+        for level in 1..=MAP_SHADES {
+            let mut d = String::new();
+            let mut k = 0;
+            while k < self.runs.len() {
+                let r = self.runs[k];
+                k += 1;
+                if self.shade(r.cv) != level {
+                    continue;
+                }
+                let mut end = r.ix + r.len;
+                while let Some(n) = self.runs.get(k) {
+                    if n.iy != r.iy || n.ix != end || self.shade(n.cv) != level {
+                        break;
+                    }
+                    end += n.len;
+                    k += 1;
+                }
+                let lo = self.origin + Vec2::new(f64::from(r.ix) * s, f64::from(r.iy) * s);
+                let hi = self.origin + Vec2::new(f64::from(end) * s, f64::from(r.iy + 1) * s);
+                let (lo, hi) = (lo.sup(&min), hi.inf(&max));
+                if lo.x >= hi.x || lo.y >= hi.y {
+                    continue;
+                }
+                let (a, b) = (px(lo), px(hi));
+                let _ = write!(
+                    d,
+                    "M{:.1} {:.1}H{:.1}V{:.1}H{:.1}Z",
+                    a.0, b.1, b.0, a.1, a.0
+                );
+            }
+            if !d.is_empty() {
+                let _ = write!(
+                    svg,
+                    r#"<path d="{d}" fill="{MAP_COLOUR}" fill-opacity="{:.2}"/>"#,
+                    0.15 + 0.7 * f64::from(level) / f64::from(MAP_SHADES)
+                );
+            }
+        }
+    }
+}
 
 fn esc(s: &str) -> String {
     s.replace('&', "&amp;")
@@ -171,8 +296,9 @@ fn extent(world: &World, start: Vec2, goal: Vec2, rows: &[&Row]) -> (Vec2, Vec2)
 }
 
 /// A contact sheet of `rows` (one suite, one configuration): each world in a small panel
-/// with its obstacles, start, goal (the success circle) and the paths of its runs coloured
-/// by outcome. `worlds` are the suite worlds the rows came from.
+/// with its obstacles, the final map of its first run over them (cells with CV > 0, more
+/// opaque for a higher CV), its start, goal (the success circle) and the paths of its runs
+/// coloured by outcome. `worlds` are the suite worlds the rows came from.
 pub fn contact_sheet(title: &str, worlds: &[&SuiteWorld], rows: &[&Row]) -> String {
     let panel_w = 150.0;
     let cols = (worlds.len() as f64).sqrt().ceil().clamp(1.0, 15.0) as usize;
@@ -213,6 +339,25 @@ pub fn contact_sheet(title: &str, worlds: &[&SuiteWorld], rows: &[&Row]) -> Stri
         esc(title)
     );
     legend(&mut svg, pad, 44.0);
+    let x = pad
+        + 24.0
+        + OUTCOMES
+            .iter()
+            .map(|o| 24.0 + 8.0 * o.len() as f64)
+            .sum::<f64>();
+    for k in 1..=MAP_SHADES {
+        let _ = write!(
+            svg,
+            r#"<rect x="{:.1}" y="34" width="6" height="12" fill="{MAP_COLOUR}" fill-opacity="{:.2}"/>"#,
+            x + 6.0 * f64::from(k - 1),
+            0.15 + 0.7 * f64::from(k) / f64::from(MAP_SHADES)
+        );
+    }
+    let _ = write!(
+        svg,
+        r#"<text x="{:.1}" y="44" font-size="13">final map by CV</text>"#,
+        x + 6.0 * f64::from(MAP_SHADES) + 4.0
+    );
     for (i, (w, setup, mine, min, max)) in panels.iter().enumerate() {
         let ox = pad + cell_w * (i % cols) as f64;
         let oy = top + cell_h * (i / cols) as f64;
@@ -236,6 +381,9 @@ pub fn contact_sheet(title: &str, worlds: &[&SuiteWorld], rows: &[&Row]) -> Stri
             for s in o.shapes() {
                 draw_shape(&mut svg, s.geometry(), Vec2::new(d.x, d.y), scale, &px);
             }
+        }
+        if let Some(map) = mine.first().and_then(|r| r.map.as_ref()) {
+            map.svg(&mut svg, *min, *max, &px);
         }
         let g = px(setup.target);
         let _ = write!(
@@ -358,6 +506,9 @@ mod tests {
             mean_score_vmax: 0.3,
             median_time_to_goal: 40.0,
             mean_readings_per_second: 1.2,
+            mean_map_precision: 0.8,
+            mean_map_recall: 0.6,
+            mean_false_blocking: 0.01,
         };
         let svg = outcomes_svg(&[mk("barn", "a"), mk("barn", "b"), mk("tb3", "a")]);
         assert!(svg.starts_with("<svg") && svg.trim_end().ends_with("</svg>"));

@@ -6,8 +6,9 @@ use serde_json::{Map, Value, json};
 use super::stats::Rate;
 use super::{Row, Summary};
 
-/// The columns of `runs.csv`, in order.
-pub const RUN_COLUMNS: [&str; 19] = [
+/// The columns of `runs.csv`, in order (new columns go at the end, so that readers of the
+/// older files keep working).
+pub const RUN_COLUMNS: [&str; 22] = [
     "suite",
     "world",
     "configuration",
@@ -27,7 +28,34 @@ pub const RUN_COLUMNS: [&str; 19] = [
     "readings_per_second",
     "final_distance",
     "error",
+    "map_precision",
+    "map_recall",
+    "false_blocking",
 ];
+
+/// The summary's means, `summary.csv`'s and the JSON's names, in order.
+pub const SUMMARY_MEANS: [&str; 7] = [
+    "mean_score",
+    "mean_score_vmax",
+    "median_time_to_goal",
+    "mean_readings_per_second",
+    "mean_map_precision",
+    "mean_map_recall",
+    "mean_false_blocking",
+];
+
+/// The values of [`SUMMARY_MEANS`] for `s`, in order.
+fn summary_means(s: &Summary) -> [f64; 7] {
+    [
+        s.mean_score,
+        s.mean_score_vmax,
+        s.median_time_to_goal,
+        s.mean_readings_per_second,
+        s.mean_map_precision,
+        s.mean_map_recall,
+        s.mean_false_blocking,
+    ]
+}
 
 /// The outcome rates of a summary, by name, in the order of the tables.
 pub const OUTCOMES: [&str; 4] = ["reached", "collided", "timeout", "stuck"];
@@ -79,6 +107,9 @@ pub fn runs_csv(rows: &[Row]) -> String {
             num(r.readings_per_second),
             num(r.final_distance),
             field(r.error.as_deref().unwrap_or("")),
+            num(r.map_precision),
+            num(r.map_recall),
+            num(r.false_blocking),
         ];
         out.push_str(&cells.join(","));
         out.push('\n');
@@ -106,12 +137,7 @@ pub fn summary_csv(summaries: &[Summary]) -> String {
         head.push(format!("{o}_low"));
         head.push(format!("{o}_high"));
     }
-    for h in [
-        "mean_score",
-        "mean_score_vmax",
-        "median_time_to_goal",
-        "mean_readings_per_second",
-    ] {
+    for h in SUMMARY_MEANS {
         head.push(h.to_owned());
     }
     let mut out = head.join(",");
@@ -131,12 +157,7 @@ pub fn summary_csv(summaries: &[Summary]) -> String {
             Some(r) => cells.extend([num(r.rate), num(r.low), num(r.high)]),
             None => cells.extend([String::new(), String::new(), String::new()]),
         }
-        cells.extend([
-            num(s.mean_score),
-            num(s.mean_score_vmax),
-            num(s.median_time_to_goal),
-            num(s.mean_readings_per_second),
-        ]);
+        cells.extend(summary_means(s).map(num));
         out.push_str(&cells.join(","));
         out.push('\n');
     }
@@ -173,16 +194,9 @@ pub fn summary_json(summaries: &[Summary], runs: usize, unfinished: usize) -> St
                 "as_expected".into(),
                 s.as_expected.as_ref().map_or(Value::Null, rate_json),
             );
-            let _ = m.insert("mean_score".into(), json_num(s.mean_score));
-            let _ = m.insert("mean_score_vmax".into(), json_num(s.mean_score_vmax));
-            let _ = m.insert(
-                "median_time_to_goal".into(),
-                json_num(s.median_time_to_goal),
-            );
-            let _ = m.insert(
-                "mean_readings_per_second".into(),
-                json_num(s.mean_readings_per_second),
-            );
+            for (name, x) in SUMMARY_MEANS.iter().zip(summary_means(s)) {
+                let _ = m.insert((*name).into(), json_num(x));
+            }
             Value::Object(m)
         })
         .collect();
@@ -210,6 +224,8 @@ pub fn summary_table(summaries: &[Summary]) -> String {
         "score".to_owned(),
         "score_vmax".to_owned(),
         "t_goal (s)".to_owned(),
+        "map P/R".to_owned(),
+        "false blocking".to_owned(),
         "as expected".to_owned(),
     ]];
     for s in summaries {
@@ -230,6 +246,13 @@ pub fn summary_table(summaries: &[Summary]) -> String {
                 "–".to_owned()
             }
         };
+        let two = |x: f64| {
+            if x.is_finite() {
+                format!("{x:.2}")
+            } else {
+                "–".to_owned()
+            }
+        };
         lines.push(vec![
             s.suite.to_owned(),
             s.configuration.clone(),
@@ -241,6 +264,8 @@ pub fn summary_table(summaries: &[Summary]) -> String {
             score(s.mean_score),
             score(s.mean_score_vmax),
             t,
+            format!("{}/{}", two(s.mean_map_precision), two(s.mean_map_recall)),
+            score(s.mean_false_blocking),
             s.as_expected
                 .as_ref()
                 .map_or_else(String::new, |r| format!("{}/{}", r.count, r.runs)),
@@ -283,6 +308,11 @@ pub fn summary_table(summaries: &[Summary]) -> String {
     } else {
         out.push_str("Rates with 95 % Wilson intervals.\n");
     }
+    out.push_str(
+        "Map P/R: the final map's precision and recall over the area the sensor covered; false \
+         blocking: the share of the reference corridor near the robot marked occupied (means \
+         over the runs that have them).\n",
+    );
     out
 }
 
@@ -312,7 +342,11 @@ mod tests {
             readings_per_second: 180.0,
             final_distance: 0.5,
             error: None,
+            map_precision: 0.75,
+            map_recall: 0.5,
+            false_blocking: 0.02,
             path: Vec::new(),
+            map: None,
         }
     }
 
@@ -321,6 +355,7 @@ mod tests {
         let mut r = row("0", "collided", 12.5);
         r.configuration = "robot.start=[0,0,0]".to_owned();
         r.error = Some("said \"no\"".to_owned());
+        r.false_blocking = f64::NAN;
         let csv = runs_csv(&[r]);
         let mut lines = csv.lines();
         assert_eq!(lines.next().unwrap(), RUN_COLUMNS.join(","));
@@ -329,18 +364,25 @@ mod tests {
             l.starts_with("barn,0,\"robot.start=[0,0,0]\",0,collided,,12.5,,10,"),
             "{l}"
         );
-        assert!(l.ends_with(",\"said \"\"no\"\"\""), "{l}");
+        // The map's figures come after the error (appended columns), NaN left empty.
+        assert!(l.ends_with(",\"said \"\"no\"\"\",0.75,0.5,"), "{l}");
     }
 
     #[test]
     fn the_summary_counts_rates_and_prints_them() {
-        let rows = [
+        let mut rows = [
             row("0", "reached", 40.0),
             row("2", "reached", 50.0),
             row("4", "collided", 3.0),
             row("6", "stuck", 100.0),
         ];
+        // The map's means are over the runs that have a value.
+        rows[2].map_precision = f64::NAN;
+        rows[3].map_precision = 0.25;
+        rows[3].false_blocking = f64::NAN;
         let s = summary(&rows);
+        assert_eq!(s[0].mean_map_precision, (0.75 + 0.75 + 0.25) / 3.0);
+        assert_eq!(s[0].mean_false_blocking, 0.02);
         assert_eq!(s.len(), 1);
         assert_eq!(s[0].runs, 4);
         assert_eq!(s[0].reached.count, 2);
@@ -348,9 +390,23 @@ mod tests {
         let table = summary_table(&s);
         assert!(table.contains("0.50 [0.15, 0.85]"), "{table}");
         assert!(table.contains("DWA"), "{table}");
+        assert!(
+            table.contains("0.58/0.50") && table.contains("0.020"),
+            "{table}"
+        );
         let csv = summary_csv(&s);
         assert_eq!(csv.lines().count(), 2);
+        let head: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
+        assert_eq!(
+            head[head.len() - 3..],
+            [
+                "mean_map_precision",
+                "mean_map_recall",
+                "mean_false_blocking"
+            ]
+        );
         let v: Value = serde_json::from_str(&summary_json(&s, 4, 0)).unwrap();
+        assert_eq!(v["summaries"][0]["mean_false_blocking"], 0.02);
         assert_eq!(v["summaries"][0]["reached"]["count"], 2);
         assert_eq!(v["summaries"][0]["as_expected"], Value::Null);
     }
