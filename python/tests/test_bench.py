@@ -36,6 +36,10 @@ def test_bench_rows_match_the_outcomes_the_classics_expect() -> None:
     assert list(df["expected"]) == ["reached", "stuck"]
     reached = df.iloc[0]
     assert reached["time_to_goal"] > 0 and reached["score"] > 0
+    # The map's figures: fractions, NaN where a world has no reference path.
+    for col in ("map_precision", "map_recall"):
+        assert all(0.0 <= x <= 1.0 for x in df[col]), df[col]
+    assert all(math.isnan(x) or 0.0 <= x <= 1.0 for x in df["false_blocking"])
     assert math.isnan(df.iloc[1]["time_to_goal"]) and df.iloc[1]["score"] == 0.0
 
 
@@ -67,11 +71,20 @@ def test_bench_summary_has_wilson_intervals() -> None:
             "score": [0.1, 0.0],
             "score_vmax": [0.4, 0.0],
             "readings_per_second": [1.0, 1.2],
+            "map_precision": [0.5, math.nan],
+            "map_recall": [0.25, 0.75],
+            "false_blocking": [math.nan, math.nan],
         }
     )
     s = vff.bench_summary(df)
     row = s.iloc[0]
     assert row["runs"] == 2 and row["reached"] == 0.5
+    # The map's means skip the runs without a value.
+    assert row["mean_map_precision"] == 0.5 and row["mean_map_recall"] == 0.5
+    assert math.isnan(row["mean_false_blocking"])
+    # Rows without the map's columns (an older runs.csv) still summarise.
+    old = vff.bench_summary(df.drop(columns=["map_precision", "map_recall", "false_blocking"]))
+    assert math.isnan(old.iloc[0]["mean_map_recall"])
     assert row["reached_low"] == pytest.approx(0.0945, abs=1e-4)
     assert row["reached_high"] == pytest.approx(0.9055, abs=1e-4)
     assert row["median_time_to_goal"] == 40.0

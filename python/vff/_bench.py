@@ -53,6 +53,9 @@ RUN_COLUMNS = (
     "readings_per_second",
     "final_distance",
     "error",
+    "map_precision",
+    "map_recall",
+    "false_blocking",
 )
 
 #: The two-sided 95 % normal quantile.
@@ -185,7 +188,12 @@ def bench(
         time_to_goal (s, NaN unless reached), path_length and reference_length (m),
         path_ratio, min_clearance (m), zigzag_index (1/m), score and score_vmax (BARN's
         score with t_opt at 2 m/s and at ``v_max``), v_max (m/s), readings_per_second,
-        final_distance (m), error. The rows do not depend on ``threads`` or ``executor``.
+        final_distance (m), error, and the map's figures over the area the readings covered
+        (NaN where undefined): map_precision (of the final map's marked cells, the fraction
+        within one cell size of an obstacle surface), map_recall (of the truly occupied cells,
+        the fraction with a marked cell within one cell) and false_blocking (once a second,
+        the fraction of the reference path's corridor within 2 m of the robot that the map
+        marked occupied). The rows do not depend on ``threads`` or ``executor``.
 
     Bad suites, keys or values raise ``ValueError`` or :class:`vff.ScenarioError` before
     anything runs; Ctrl-C stops the runs and raises ``KeyboardInterrupt``.
@@ -247,7 +255,9 @@ def bench_summary(df: pd.DataFrame) -> pd.DataFrame:
     made; errors excluded), ``errors``, each outcome rate of :data:`OUTCOMES` with
     ``_low`` and ``_high`` (the 95 % Wilson interval), ``as_expected`` with its interval
     (the classic suite; NaN elsewhere), ``mean_score``, ``mean_score_vmax``,
-    ``median_time_to_goal`` (s, of the runs that reached) and ``mean_readings_per_second``.
+    ``median_time_to_goal`` (s, of the runs that reached), ``mean_readings_per_second``,
+    and ``mean_map_precision``, ``mean_map_recall`` and ``mean_false_blocking`` (over the
+    runs where they are not NaN; NaN without any, or when the rows lack the column).
     """
     missing = [c for c in ("suite", "configuration", "outcome") if c not in df.columns]
     if missing:
@@ -276,5 +286,8 @@ def bench_summary(df: pd.DataFrame) -> pd.DataFrame:
         row["mean_readings_per_second"] = (
             float(made["readings_per_second"].mean()) if n else math.nan
         )
+        for col in ("map_precision", "map_recall", "false_blocking"):
+            values = made[col].dropna() if col in made.columns else pd.Series(dtype=float)
+            row[f"mean_{col}"] = float(values.mean()) if len(values) else math.nan
         out.append(row)
     return pd.DataFrame(out)
