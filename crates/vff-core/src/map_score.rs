@@ -454,8 +454,8 @@ impl<'w> MapScore<'w> {
 
     /// Compare `final_grid` (the grid at the end of the run) with the world at `t_end` (s)
     /// over the covered area, and close the false-blocking count. A grid of another size
-    /// than the one given to [`MapScore::new`] gives NaN precision and recall. One world
-    /// query per covered cell.
+    /// than the one given to [`MapScore::new`] gives NaN precision and recall. At most one
+    /// world query per covered cell.
     pub fn finish(&self, final_grid: &CertaintyGrid, t_end: f64) -> MapQuality {
         let g = &self.geometry;
         let (w, h) = (g.width(), g.height());
@@ -467,7 +467,13 @@ impl<'w> MapScore<'w> {
         let occupied_reach = 0.5 * SQRT_2 * s;
         let (mut covered, mut m_all, mut m_near, mut o_all, mut o_found) = (0, 0, 0, 0, 0);
         for iy in 0..h {
+            // The distance to the nearest surface changes by at most `s` from one cell to the
+            // next: after a cell at distance `d`, the cells `j < (d - s) / s` further along
+            // the row lie farther than `s`, so they are neither near an obstacle nor truly
+            // occupied, and need no query of their own.
+            let mut far = 0.0_f64;
             for ix in 0..w {
+                far -= 1.0;
                 if !self.covered[iy * w + ix] {
                     continue;
                 }
@@ -475,7 +481,13 @@ impl<'w> MapScore<'w> {
                 if !same {
                     continue;
                 }
-                let d = self.world.distance(g.cell_center(ix, iy), t);
+                let d = if far > 0.0 {
+                    f64::INFINITY
+                } else {
+                    let d = self.world.distance(g.cell_center(ix, iy), t);
+                    far = (d - s) / s;
+                    d
+                };
                 if marked(ix, iy) {
                     m_all += 1;
                     if d <= s {
@@ -660,6 +672,70 @@ mod tests {
         g2.set_cv(5, 35, 0);
         g2.set_cv(21, 21, 1); // centre (2.15, 2.15): 0.092 m from the surface
         assert_eq!(score.finish(&g2, 0.0).precision, 1.0);
+    }
+
+    #[test]
+    fn finish_counts_what_a_query_of_every_cell_counts() {
+        // Posts, a wall and a box; every cell covered.
+        let world = World::new(vec![
+            Obstacle::fixed(Shape::circle(Vec2::new(0.7, 0.9), 0.075).unwrap()),
+            Obstacle::fixed(Shape::circle(Vec2::new(2.93, 3.1), 0.3).unwrap()),
+            Obstacle::fixed(Shape::segment(Vec2::new(0.2, 3.5), Vec2::new(2.4, 2.2)).unwrap()),
+            Obstacle::fixed(
+                Shape::rectangle(Vec2::new(3.0, 1.0), Vec2::new(0.4, 0.25), 0.3).unwrap(),
+            ),
+        ])
+        .unwrap();
+        let mut g = grid();
+        let mut score = MapScore::new(&world, &g, &[], 0.2, 0.5, 5.0);
+        cover_all(&mut score);
+        // A seventh of the truly occupied cells, and marks scattered by a small LCG.
+        for iy in 0..40 {
+            for ix in 0..40 {
+                let d = world.distance(g.cell_center(ix, iy), 0.0);
+                if d <= 0.05 * SQRT_2 && (ix + 2 * iy) % 7 == 0 {
+                    g.set_cv(ix, iy, 3);
+                }
+            }
+        }
+        let mut x: u32 = 12345;
+        for _ in 0..300 {
+            x = x.wrapping_mul(1_103_515_245).wrapping_add(12345);
+            let (ix, iy) = ((x >> 8) as usize % 40, (x >> 20) as usize % 40);
+            g.set_cv(ix, iy, if (ix + iy) % 3 == 0 { 0 } else { 2 });
+        }
+        let q = score.finish(&g, 0.0);
+        let (s, reach) = (0.1, 0.05 * SQRT_2);
+        let (mut m_all, mut m_near, mut o_all, mut o_found) = (0, 0, 0, 0);
+        for iy in 0..40 {
+            for ix in 0..40 {
+                let d = world.distance(g.cell_center(ix, iy), 0.0);
+                if g.cv(ix, iy) > 0 {
+                    m_all += 1;
+                    m_near += usize::from(d <= s);
+                }
+                if d <= reach {
+                    o_all += 1;
+                    let near = |a: usize, b: usize| a.abs_diff(b) <= 1;
+                    let found = (0..40)
+                        .any(|y| (0..40).any(|x| near(x, ix) && near(y, iy) && g.cv(x, y) > 0));
+                    o_found += usize::from(found);
+                }
+            }
+        }
+        assert!(
+            m_near > 20 && m_all > m_near && o_all > o_found && o_found > 20,
+            "{q:?}"
+        );
+        assert_eq!(
+            (
+                q.marked_cells,
+                q.marked_near_obstacle,
+                q.occupied_cells,
+                q.occupied_found
+            ),
+            (m_all, m_near, o_all, o_found)
+        );
     }
 
     #[test]
