@@ -41,7 +41,7 @@ Output, in --out DIR (created if missing):
   summary.csv           per suite and configuration: rates with 95 % Wilson intervals, mean
                         scores, median time to goal, mean map figures
   outcomes.svg          the rates side by side
-  sheet-SUITE-CONF.svg  a contact sheet: every world with the final map (orange, CV > 0) over
+  sheet-SUITE-CONF.svg  a contact sheet: every world with the final map (magenta, CV > 0) over
                         its obstacles and its path, coloured by outcome
   logs/NAME.mcap        with --record-all: every run's MCAP log (NAME: the world, then the
                         configuration when there are several, then the seed when runs

@@ -26,7 +26,7 @@ pub fn outcome_colour(outcome: &str) -> &'static str {
 const OBSTACLE: &str = "#283a5c";
 
 /// The colour of the robot's final map on the contact sheets (its opacity grows with the CV).
-pub const MAP_COLOUR: &str = "#f08c00";
+pub const MAP_COLOUR: &str = "#c026d3";
 
 /// The shades of the final map on the contact sheets: CVs are binned into this many levels.
 pub const MAP_SHADES: u8 = 4;
