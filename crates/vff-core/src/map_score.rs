@@ -148,6 +148,8 @@ fn ratio(num: u64, den: u64) -> f64 {
 #[derive(Debug, Clone)]
 pub struct MapScore<'w> {
     world: &'w World,
+    /// Whether some obstacle moves.
+    has_movers: bool,
     /// The static obstacles alone, when the world also has moving ones.
     statics: Option<World>,
     /// The grid's geometry (its CVs are never read).
@@ -212,6 +214,7 @@ impl<'w> MapScore<'w> {
         };
         let mut score = Self {
             world,
+            has_movers,
             statics,
             geometry: grid.clone(),
             half_angle,
@@ -419,7 +422,7 @@ impl<'w> MapScore<'w> {
         let Some((x0, x1, y0, y1)) = self.cell_box(position - near, position + near) else {
             return;
         };
-        let movers = self.statics.is_some();
+        let movers = self.has_movers;
         let reach = 0.5 * SQRT_2 * self.geometry.cell_size();
         for iy in y0..=y1 {
             for ix in x0..=x1 {
