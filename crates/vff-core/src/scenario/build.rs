@@ -570,22 +570,23 @@ mod tests {
     #[test]
     fn grid_update_defaults_per_sensor_kind_and_the_ideal_sensor_keeps_the_axis() {
         for (kind, update) in [
-            (SensorKindName::Rotating, GridUpdateName::Cone),
-            (SensorKindName::Ring, GridUpdateName::Cone),
+            (SensorKindName::Rotating, GridUpdateName::Bayes),
+            (SensorKindName::Ring, GridUpdateName::Bayes),
             (SensorKindName::Ideal, GridUpdateName::Axis),
         ] {
             assert_eq!(default_grid_update(kind), update, "{kind:?}");
         }
-        for (kind, cone) in [("rotating", true), ("ring", true), ("ideal", false)] {
+        for (kind, bayes) in [("rotating", true), ("ring", true), ("ideal", false)] {
             let text = format!("[target]\nposition = [2, 0]\n[sensor]\nkind = \"{kind}\"\n");
             let s = setup_of(&text).unwrap();
             assert_eq!(
-                matches!(s.navigator.grid.update, GridUpdate::Cone(_)),
-                cone,
+                matches!(s.navigator.grid.update, GridUpdate::Bayes(b)
+                    if b.half_angle == 0.5 * SonarModel::default().beam_width),
+                bayes,
                 "{kind}"
             );
         }
-        // The sonars' cone takes half the beam; "axis" gives the paper's update back.
+        // The sonars' update takes half the beam; "axis" gives the paper's update back.
         let s = setup_of("[target]\nposition = [2, 0]\n[grid]\nupdate = \"axis\"\n").unwrap();
         assert_eq!(s.navigator.grid.update, GridUpdate::Axis);
         // The user may still ask for the cone with exact rays.

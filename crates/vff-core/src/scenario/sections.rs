@@ -427,23 +427,23 @@ choice! {
     }
 }
 
-/// The grid update a sensor of `kind` gets when `grid.update` is not given: `"cone"` for the
+/// The grid update a sensor of `kind` gets when `grid.update` is not given: `"bayes"` for the
 /// two sonars (the rotating one and the ring, whose beam is 55 degrees wide), `"axis"` for
 /// the ideal sensor's exact rays (the paper's update).
 ///
 /// ```
 /// use vff_core::scenario::{GridUpdateName, SensorKindName, default_grid_update};
 /// assert_eq!(default_grid_update(SensorKindName::Ideal), GridUpdateName::Axis);
-/// assert_eq!(default_grid_update(SensorKindName::Rotating), GridUpdateName::Cone);
+/// assert_eq!(default_grid_update(SensorKindName::Rotating), GridUpdateName::Bayes);
 /// ```
 pub fn default_grid_update(kind: SensorKindName) -> GridUpdateName {
     match kind {
-        // Measured on the generated suite (issue 17): with the acoustic sensor and the
-        // governor the cone update reaches 0.28 against the axis update's 0.16 for the
-        // rotating sonar with VFF (0.24 against 0.18 with VFH+); the ring ties (0.00 and
-        // 0.02 either way), and its transducers are the same SRF-08s, so it takes the same
-        // update.
-        SensorKindName::Rotating | SensorKindName::Ring => GridUpdateName::Cone,
+        // Measured on the generated suite (issue 22, generated:count=300,seed=21, acoustic
+        // sensor, governor on): the Bayesian update reaches 0.57 against the cone update's
+        // 0.29 for the rotating sonar with VFF (0.53 against 0.30 with VFH+), the ring 0.43
+        // against 0.00 with VFF (0.69 against 0.05 with VFH+); collisions 0.00-0.01 either
+        // way. (Issue 17 chose the cone over the axis update the same way.)
+        SensorKindName::Rotating | SensorKindName::Ring => GridUpdateName::Bayes,
         // The ideal sensor's exact rays: the paper's axis update.
         SensorKindName::Ideal => GridUpdateName::Axis,
     }
@@ -481,7 +481,7 @@ section! {
         /// oracle that writes the true occupancy into each reading's cone (simulator only).
         source: GridSourceName,
         /// The CV a cell known occupied reads with `"bayes"` or `"truth"`, 1..=cv_max.
-        /// Default: 15 for VFH+, 15 for VFF.
+        /// Default 15 for both navigators (measured on the generated worlds).
         occupied_cv: i64,
         /// `"bayes"`: chance that an occupied cell on the axis answers, in (0, 1). Default 0.9.
         p_detect: f64,

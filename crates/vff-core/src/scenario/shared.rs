@@ -354,15 +354,37 @@ pub fn grid(
     let update = match g.update.unwrap_or_else(|| default_grid_update(kind)) {
         GridUpdateName::Axis => GridUpdate::Axis,
         GridUpdateName::Bayes => {
-            let d = BayesUpdate::default();
-            GridUpdate::Bayes(BayesUpdate {
-                half_angle,
-                p_detect: g.p_detect.unwrap_or(d.p_detect),
-                p_false: g.p_false.unwrap_or(d.p_false),
-                prior: g.prior.unwrap_or(d.prior),
-                clear_range: g.clear_range.unwrap_or(d.clear_range),
-                ..d
-            })
+            let arc = g.conical.is_some() || g.conical_deg.is_some();
+            if g.update.is_some() && arc {
+                let arc = if g.conical_deg.is_some() {
+                    "grid.conical_deg"
+                } else {
+                    "grid.conical"
+                };
+                return Err(SectionError::new(
+                    "grid.update",
+                    None,
+                    ScenarioErrorKind::Conflict,
+                    format!(
+                        "give either grid.update = \"bayes\" or `{arc}` (the old unweighted \
+                         arc), not both"
+                    ),
+                ));
+            }
+            if arc {
+                // A default of "bayes" gives way to the arc the file asks for.
+                GridUpdate::Axis
+            } else {
+                let d = BayesUpdate::default();
+                GridUpdate::Bayes(BayesUpdate {
+                    half_angle,
+                    p_detect: g.p_detect.unwrap_or(d.p_detect),
+                    p_false: g.p_false.unwrap_or(d.p_false),
+                    prior: g.prior.unwrap_or(d.prior),
+                    clear_range: g.clear_range.unwrap_or(d.clear_range),
+                    ..d
+                })
+            }
         }
         GridUpdateName::Cone => {
             if g.update.is_some() && (g.conical.is_some() || g.conical_deg.is_some()) {

@@ -67,7 +67,7 @@
 //! chip = "/dev/gpiochip0"
 //!
 //! [grid]        # cell_size, width, height, origin, cv_max, increment, decrement,
-//!               # conical (bool or rad) / conical_deg, update ("axis", "cone"),
+//!               # conical (bool or rad) / conical_deg, update ("axis", "cone", "bayes"),
 //!               # decay_amount, decay_interval
 //! [vff]         # fcr, fct, window, min_distance, force_source ("grid", "readings", "both"),
 //!               # goal_repulsion_distance
@@ -104,7 +104,7 @@ use std::borrow::ToOwned;
 use std::format;
 use std::string::{String, ToString};
 
-use vff_core::grid::{ConeUpdate, GridUpdate};
+use vff_core::grid::{BayesUpdate, GridUpdate};
 use vff_core::math::Pose2;
 use vff_core::navigator::{NavigatorConfig, SensorLayoutConfig};
 use vff_core::scenario::shared;
@@ -235,11 +235,11 @@ impl Default for Config {
 }
 
 /// The navigator's defaults on the robot: the library's, with what a real rotating SRF-08
-/// needs (as the simulator gives its rotating sonar): the cone update of the grid, and the
-/// safety governor trusting a reading only as far as the diffuse echo reaches.
+/// needs (as the simulator gives its rotating sonar): the Bayesian update of the grid, and
+/// the safety governor trusting a reading only as far as the diffuse echo reaches.
 fn robot_navigator_default() -> NavigatorConfig {
     let mut n = NavigatorConfig::default();
-    n.grid.update = GridUpdate::Cone(ConeUpdate::default());
+    n.grid.update = GridUpdate::Bayes(BayesUpdate::default());
     n.safety.free_range = vff_core::sonar::SonarModel::default().diffuse_range();
     n
 }
@@ -507,6 +507,7 @@ pub type SensorAssembly<S, P, D, C, IE, OE> = Result<
 #[cfg(test)]
 mod tests {
     use super::*;
+    use vff_core::grid::ConeUpdate;
 
     pub(super) fn err(text: &str) -> ConfigError {
         Config::from_toml_str(text, "robot.toml").unwrap_err()
@@ -570,9 +571,14 @@ mod tests {
 
     #[test]
     fn grid_update_is_parsed_and_the_cone_takes_the_sensor_half_angle() {
-        // The rotating SRF-08's default is the cone update, as in the simulator.
+        // The rotating SRF-08's default is the Bayesian update, as in the simulator, with the
+        // sensor's half-angle.
         let c = Config::from_toml_str("", "robot.toml").unwrap();
-        assert!(matches!(c.navigator.grid.update, GridUpdate::Cone(_)));
+        assert!(matches!(c.navigator.grid.update, GridUpdate::Bayes(_)));
+        let n = c.navigator_config();
+        assert!(
+            matches!(n.grid.update, GridUpdate::Bayes(b) if b.half_angle == n.layout.beam_half_angle)
+        );
         let c = Config::from_toml_str("[grid]\nupdate = \"axis\"\n", "robot.toml").unwrap();
         assert_eq!(c.navigator_config().grid.update, GridUpdate::Axis);
         let c = Config::from_toml_str("[grid]\nupdate = \"cone\"\n", "robot.toml").unwrap();
@@ -588,7 +594,7 @@ mod tests {
             (e.key.as_str(), e.value.as_deref(), e.line),
             ("grid.update", Some("\"arc\""), Some(2))
         );
-        assert!(e.message.contains("\"axis\", \"cone\""), "{e}");
+        assert!(e.message.contains("\"axis\", \"cone\", \"bayes\""), "{e}");
         for arc in ["conical = true", "conical_deg = 20"] {
             let e = err(&format!("[grid]\nupdate = \"cone\"\n{arc}\n"));
             let key = arc.split(' ').next().unwrap();

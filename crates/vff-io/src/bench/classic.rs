@@ -13,8 +13,6 @@ use super::suite::{Rules, SuiteWorld};
 pub const EXPECTED: &[(&str, &str)] = &[
     // VFF's local minimum: the published method cannot leave the U.
     ("u-trap", "stuck"),
-    // The turret sonar maps the box too late and too coarsely to get round it.
-    ("rotating", "stuck"),
 ];
 
 /// The expected outcome of built-in scenario `name`.
