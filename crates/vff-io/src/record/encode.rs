@@ -92,7 +92,36 @@ pub(super) struct GridFrame {
     pub(super) t: f64,
     pub(super) meta: GridMeta,
     pub(super) cells: Vec<u8>,
+    /// The log-odds evidence behind the cells, when the grid keeps it (`grid.update =
+    /// "bayes"`, `grid.source = "truth"`): written as the second field, `occupancy`.
+    pub(super) evidence: Option<GridEvidence>,
 }
+
+/// A grid's log-odds evidence, copied with its cells.
+#[derive(Debug, Clone)]
+pub(super) struct GridEvidence {
+    /// The log-odds that each cell is occupied, in the order of [`GridFrame::cells`].
+    pub(super) logodds: Vec<f32>,
+    /// The prior's log-odds: a cell holding exactly this is unknown.
+    pub(super) prior: f32,
+}
+
+impl GridEvidence {
+    /// The occupancy of a cell with log-odds `l` in ROS's `nav_msgs/OccupancyGrid`
+    /// convention: -1 when unknown (`l` is exactly the prior's), else the probability that it
+    /// is occupied, `1 / (1 + exp(-l))`, in percent, rounded (0..=100).
+    pub(super) fn occupancy(&self, l: f32) -> i8 {
+        if l == self.prior {
+            return OCCUPANCY_UNKNOWN;
+        }
+        let p = 1.0 / (1.0 + vff_core::math::exp(-f64::from(l)));
+        // NaN (no evidence can be read from it) saturates to 0 in the cast.
+        (100.0 * p).round().clamp(0.0, 100.0) as i8
+    }
+}
+
+/// The `occupancy` of an unknown cell (ROS's convention).
+pub(super) const OCCUPANCY_UNKNOWN: i8 = -1;
 
 /// What the front of a [`Recorder`] hands its writer: a copy of everything the log needs
 /// from one observer call, so the writer never looks at the navigator.

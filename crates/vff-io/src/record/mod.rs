@@ -33,7 +33,7 @@
 //! | `/tf` | `foxglove.FrameTransform` | `world -> robot` every [`RecordOptions::tf_period`] (default 0.1 s) and at the last sample; `robot -> sonar` (rotation = the turret angle) at every reading of the rotating sonar, identity once at the start for the ring and ideal sensors |
 //! | `/robot/pose` | `foxglove.PoseInFrame` | the pose in `world` every [`RecordOptions::pose_period`] (default 0: every sample, i.e. every control update) and at the last sample |
 //! | `/robot/path` | `foxglove.PosesInFrame` | the path driven so far (poses at least [`RecordOptions::path_resolution`] apart, plus the latest), every [`RecordOptions::path_period`] and at the end |
-//! | `/grid` | `foxglove.Grid` | the certainty grid as one `UINT8` field `cv`, every [`RecordOptions::grid_period`], and whenever it changed but at most every [`RecordOptions::grid_min_period`], and the final grid at the end |
+//! | `/grid` | `foxglove.Grid` | the certainty grid as one `UINT8` field `cv` (and an `INT8` field `occupancy` when the grid keeps evidence, see below), every [`RecordOptions::grid_period`], and whenever it changed but at most every [`RecordOptions::grid_min_period`], and the final grid at the end |
 //! | `/sonar` | `foxglove.LaserScan` | the rotating sonar: one scan per reading; the ring and ideal sensors: one scan per firing, over the whole ring (see below) |
 //! | `/sonar/cone` | `foxglove.SceneUpdate` | the beam's cone as a triangle fan in the `sonar` frame, out to the echo (or the no-echo range; dimmer without an echo): one per reading of the rotating sonar, one entity with every sonar's cone per firing of a ring or the ideal sensor |
 //! | `/forces` | `foxglove.SceneUpdate` | arrows for the repulsive (red), attractive (green) and resultant (blue) forces at the robot, every [`RecordOptions::forces_period`] (default 0.25 s) and at the last sample |
@@ -50,6 +50,16 @@
 //!   `column_count` = width, `cell_size` = `{s, s}`, `row_stride` = width, `cell_stride` = 1,
 //!   `fields = [{name: "cv", offset: 0, type: 1 (UINT8)}]`, `data` = the CVs row-major with
 //!   row 0 at the lowest y: exactly [`CertaintyGrid::cells`](vff_core::grid::CertaintyGrid::cells).
+//!   When the grid keeps log-odds evidence (`grid.update = "bayes"` or `grid.source =
+//!   "truth"`: [`CertaintyGrid::logodds`](vff_core::grid::CertaintyGrid::logodds) is `Some`),
+//!   each cell is two bytes, `[cv, occupancy]`: `cell_stride` = 2, `row_stride` = 2 * width,
+//!   `fields = [{name: "cv", offset: 0, type: 1 (UINT8)}, {name: "occupancy", offset: 1,
+//!   type: 2 (INT8)}]`, with `occupancy` in ROS's `nav_msgs/OccupancyGrid` convention: -1 for
+//!   an unknown cell (its log-odds exactly the prior's), else the probability `1 / (1 +
+//!   exp(-L))` that it is occupied, in percent, rounded (0..=100). Without evidence (the
+//!   axis and cone updates) the message is the one-field message above, byte for byte, so
+//!   readers of older logs read it unchanged. A reader takes each field by its name and
+//!   offset and steps by `cell_stride`.
 //! - **Ring and ideal sensors**: all `count` sonars fire at one time from one pose, so a
 //!   firing is one scan, as a LaserScan is meant to be: `frame_id = "world"`, `pose` = the
 //!   robot at the firing, `start_angle = 0`, `end_angle = (count - 1) * 2 pi / count`, ray `k`
@@ -147,6 +157,12 @@ pub const TOPIC_POSE: &str = "/robot/pose";
 pub const TOPIC_PATH: &str = "/robot/path";
 /// Topic of the certainty grid (`foxglove.Grid`).
 pub const TOPIC_GRID: &str = "/grid";
+/// The field of [`TOPIC_GRID`] holding each cell's certainty value (`UINT8`, offset 0).
+pub const GRID_FIELD_CV: &str = "cv";
+/// The field of [`TOPIC_GRID`] holding each cell's occupancy (`INT8`, offset 1), only when
+/// the grid keeps log-odds evidence: -1 unknown, else the probability that the cell is
+/// occupied in percent, rounded (0..=100), as ROS's `nav_msgs/OccupancyGrid` has it.
+pub const GRID_FIELD_OCCUPANCY: &str = "occupancy";
 /// Topic of VFH+'s polar histogram (`foxglove.LaserScan`), in VFH+ runs only.
 pub const TOPIC_VFH: &str = "/vfh";
 /// Range (m) of a blocked, an open and the chosen sector on [`TOPIC_VFH`].

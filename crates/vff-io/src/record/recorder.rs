@@ -22,7 +22,7 @@ use vff_core::metrics::{Outcome, Sample};
 use vff_core::navigator::Navigator;
 use vff_core::sim::{Observer, ReadingRecord, Severity};
 
-use super::encode::{Encoder, GridFrame, GridMeta, Item};
+use super::encode::{Encoder, GridEvidence, GridFrame, GridMeta, Item};
 use super::writer::{
     Background, Command, Dropped, Shared, Sink, copy_error, run_on_worker, serve, writer_gone,
 };
@@ -32,6 +32,10 @@ use super::{LogLevel, RecordError, RecordOptions, RecordScene, TIME_SLACK};
 #[derive(Debug, Default)]
 struct GridTrack {
     cells: Vec<u8>,
+    /// The log-odds as last seen, when the grid keeps evidence (else empty, never copied).
+    logodds: Vec<f32>,
+    /// The prior's log-odds, when the grid keeps evidence.
+    prior: Option<f32>,
     /// The grid's revision when `cells` was last compared with it.
     revision: Option<u64>,
     meta: Option<GridMeta>,
@@ -413,9 +417,15 @@ impl<W: Write + Seek + Send + 'static> Recorder<W> {
         let track = &mut self.grid;
         let revision = grid.revision();
         let cells = grid.cells();
-        if track.revision == Some(revision) && track.cells.len() == cells.len() {
+        // The evidence (`None` for the axis and cone updates: nothing more is copied).
+        let logodds = grid.logodds();
+        let same_layout = track.meta.is_some()
+            && track.cells.len() == cells.len()
+            && track.prior == grid.prior_logodds()
+            && track.logodds.len() == logodds.map_or(0, <[f32]>::len);
+        if track.revision == Some(revision) && same_layout {
             // Unchanged since the last look.
-        } else if track.meta.is_none() || track.cells.len() != cells.len() {
+        } else if !same_layout {
             track.meta = Some(GridMeta {
                 width: grid.width(),
                 cell_size: grid.cell_size(),
@@ -423,12 +433,28 @@ impl<W: Write + Seek + Send + 'static> Recorder<W> {
             });
             track.cells.clear();
             track.cells.extend_from_slice(cells);
+            track.logodds.clear();
+            track.logodds.extend_from_slice(logodds.unwrap_or(&[]));
+            track.prior = grid.prior_logodds();
             track.dirty = true;
             track.time = t;
-        } else if track.cells.as_slice() != cells {
-            track.cells.copy_from_slice(cells);
-            track.dirty = true;
-            track.time = t;
+        } else {
+            let mut changed = false;
+            if track.cells.as_slice() != cells {
+                track.cells.copy_from_slice(cells);
+                changed = true;
+            }
+            // Evidence can change where no CV does (an unknown cell seen free).
+            if let Some(l) = logodds
+                && track.logodds.as_slice() != l
+            {
+                track.logodds.copy_from_slice(l);
+                changed = true;
+            }
+            if changed {
+                track.dirty = true;
+                track.time = t;
+            }
         }
         track.revision = Some(revision);
         let due = match track.written {
@@ -462,6 +488,10 @@ impl<W: Write + Seek + Send + 'static> Recorder<W> {
             t,
             meta,
             cells: track.cells.clone(),
+            evidence: track.prior.map(|prior| GridEvidence {
+                logodds: track.logodds.clone(),
+                prior,
+            }),
         }))
     }
 }

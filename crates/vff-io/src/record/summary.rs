@@ -172,7 +172,8 @@ fn from_summary(bytes: &[u8], summary: &mcap::Summary) -> Option<LogSummary> {
 }
 
 /// Largest record (outside a chunk's own record) a scan accepts, bytes: far above any
-/// message a recorder writes (the largest grid is 2^26 cells, 90 MB of base64), low enough
+/// message a recorder writes (the largest grid is 2^26 cells: 128 MiB with its occupancy
+/// field, 90 MB of base64 in the JSON logs before), low enough
 /// that a corrupt length cannot demand an absurd allocation.
 const MAX_RECORD_LENGTH: usize = 1 << 28;
 

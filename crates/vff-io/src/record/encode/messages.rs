@@ -26,8 +26,8 @@ use super::super::proto::{arrow, color, entity, line, pose, quat_yaw, time, vec3
 use super::super::{
     COLOR_ATTRACTIVE, COLOR_CONE, COLOR_CONE_NO_ECHO, COLOR_MOVING, COLOR_REPULSIVE,
     COLOR_RESULTANT, COLOR_ROBOT, COLOR_STATIC, COLOR_TARGET, FRAME_ROBOT, FRAME_SONAR,
-    FRAME_WORLD, IDEAL_FAN_WIDTH, LINE_Z, OBSTACLE_HEIGHT, PATH_TURN_RESOLUTION, ROBOT_HEIGHT,
-    RecordError, no_echo_range,
+    FRAME_WORLD, GRID_FIELD_CV, GRID_FIELD_OCCUPANCY, IDEAL_FAN_WIDTH, LINE_Z, OBSTACLE_HEIGHT,
+    PATH_TURN_RESOLUTION, ROBOT_HEIGHT, RecordError, no_echo_range,
 };
 use super::{Encoder, GridFrame, fresh_intensity, nanos};
 
@@ -191,11 +191,35 @@ impl<W: Write + Seek> Encoder<W> {
         self.path_written = Some(t);
     }
 
+    /// A `foxglove.Grid` of `g`: one `UINT8` field `cv` per cell (`cell_stride` 1); when the
+    /// grid keeps evidence, each cell's `cv` followed by its `occupancy` (`INT8`, ROS's
+    /// convention: -1 unknown, else the probability in percent; `cell_stride` 2).
     pub(super) fn write_grid(&mut self, g: &GridFrame) {
         use foxglove::messages::packed_element_field::NumericType;
         let meta = g.meta;
         let ns = nanos(g.t);
         let width = u32::try_from(meta.width).unwrap_or(u32::MAX);
+        let cv = PackedElementField {
+            name: GRID_FIELD_CV.into(),
+            offset: 0,
+            r#type: NumericType::Uint8 as i32,
+        };
+        let (cell_stride, fields, data) = match &g.evidence {
+            Some(ev) if ev.logodds.len() == g.cells.len() => {
+                let mut data = Vec::with_capacity(2 * g.cells.len());
+                for (&c, &l) in g.cells.iter().zip(&ev.logodds) {
+                    data.extend([c, ev.occupancy(l).cast_unsigned()]);
+                }
+                let occupancy = PackedElementField {
+                    name: GRID_FIELD_OCCUPANCY.into(),
+                    offset: 1,
+                    r#type: NumericType::Int8 as i32,
+                };
+                (2, alloc::vec![cv, occupancy], data)
+            }
+            // Without evidence: the one field of the logs before it, byte for byte.
+            _ => (1, alloc::vec![cv], g.cells.clone()),
+        };
         let msg = Grid {
             timestamp: Some(time(ns)),
             frame_id: FRAME_WORLD.into(),
@@ -205,14 +229,10 @@ impl<W: Write + Seek> Encoder<W> {
                 x: meta.cell_size,
                 y: meta.cell_size,
             }),
-            row_stride: width,
-            cell_stride: 1,
-            fields: alloc::vec![PackedElementField {
-                name: "cv".into(),
-                offset: 0,
-                r#type: NumericType::Uint8 as i32,
-            }],
-            data: g.cells.clone().into(),
+            row_stride: width.saturating_mul(cell_stride),
+            cell_stride,
+            fields,
+            data: data.into(),
         };
         self.emit_msg(self.ch.grid, ns, &msg);
     }
@@ -520,8 +540,9 @@ fn obstacle_entity(ns: u64, t: f64, index: usize, o: &Obstacle) -> SceneEntity {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::record::encode::GridEvidence;
     use crate::record::tests::{
-        decode_base64, f, ideal_log, messages, ns_of, on, post, record, setup, yaw_of,
+        decode, decode_base64, f, ideal_log, messages, ns_of, on, post, record, setup, yaw_of,
     };
     use crate::record::{
         RecordOptions, Recorder, TOPIC_FORCES, TOPIC_GRID, TOPIC_PATH, TOPIC_POSE, TOPIC_SONAR,
@@ -573,6 +594,153 @@ mod tests {
         assert_eq!(f(&g["pose"]["position"]["y"]), -4.0);
         assert_eq!(g["fields"][0]["name"], "cv");
         assert_eq!(g["fields"][0]["type"], 1);
+    }
+
+    /// The raw bytes and log time (ns) of every `/grid` message, in file order.
+    fn raw_grids(bytes: &[u8]) -> Vec<(u64, Vec<u8>)> {
+        mcap::MessageStream::new(bytes)
+            .unwrap()
+            .map(Result::unwrap)
+            .filter(|m| m.channel.topic == TOPIC_GRID)
+            .map(|m| (m.log_time, m.data.into_owned()))
+            .collect()
+    }
+
+    /// The `/grid` message of the logs before the occupancy field: the CVs as one `UINT8`
+    /// field `cv` (the encoder's code before it, kept here to hold today's bytes to it).
+    fn one_field_grid(
+        log_time: u64,
+        width: u32,
+        cell_size: f64,
+        origin: Vec2,
+        cells: &[u8],
+    ) -> Vec<u8> {
+        use foxglove::messages::packed_element_field::NumericType;
+        let msg = Grid {
+            timestamp: Some(time(log_time)),
+            frame_id: FRAME_WORLD.into(),
+            pose: Some(pose(origin.x, origin.y, 0.0, 0.0)),
+            column_count: width,
+            cell_size: Some(Vector2 {
+                x: cell_size,
+                y: cell_size,
+            }),
+            row_stride: width,
+            cell_stride: 1,
+            fields: vec![PackedElementField {
+                name: "cv".into(),
+                offset: 0,
+                r#type: NumericType::Uint8 as i32,
+            }],
+            data: cells.to_vec().into(),
+        };
+        let mut buf = Vec::new();
+        msg.encode(&mut buf).unwrap();
+        buf
+    }
+
+    #[test]
+    fn a_grid_without_evidence_is_written_as_before_byte_for_byte() {
+        use vff_core::grid::{ConeUpdate, GridUpdate};
+        // The cone update (and the paper's axis update): no log-odds, so one field.
+        for update in [GridUpdate::Cone(ConeUpdate::default()), GridUpdate::Axis] {
+            let mut s = setup(post(), SensorKind::Rotating);
+            s.navigator.grid.update = update;
+            let (result, bytes) = record(&s, RecordOptions::default());
+            assert!(result.grid.logodds().is_none());
+            let grids = raw_grids(&bytes);
+            assert!(grids.len() > 10, "{}", grids.len());
+            let origin = Vec2::new(-4.0, -4.0);
+            let size = result.grid.cell_size();
+            for (log_time, data) in &grids {
+                let cells = decode_base64(decode("foxglove.Grid", data)["data"].as_str().unwrap());
+                assert_eq!(cells.len(), 80 * 80);
+                assert_eq!(
+                    data,
+                    &one_field_grid(*log_time, 80, size, origin, &cells),
+                    "{update:?}"
+                );
+            }
+            // The last is the final grid.
+            let (t, last) = grids.iter().max_by_key(|(t, _)| *t).unwrap();
+            assert_eq!(
+                last,
+                &one_field_grid(*t, 80, size, origin, result.grid.cells())
+            );
+        }
+    }
+
+    #[test]
+    fn a_grid_with_evidence_carries_its_occupancy_minus_one_where_unknown() {
+        use vff_core::grid::{BayesUpdate, GridSource, GridUpdate};
+        let mut bayes = setup(post(), SensorKind::Rotating);
+        bayes.navigator.grid.update = GridUpdate::Bayes(BayesUpdate::default());
+        let mut truth = setup(post(), SensorKind::Rotating);
+        truth.navigator.grid.source = GridSource::Truth { half_angle: 0.2 };
+        for s in [bayes, truth] {
+            let (result, bytes) = record(&s, RecordOptions::default());
+            let g = &result.grid;
+            let logodds = g.logodds().unwrap();
+            let msgs = messages(&bytes);
+            let last = on(&msgs, TOPIC_GRID).max_by_key(|m| m.log_time).unwrap();
+            let j = &last.json;
+            assert_eq!(j["column_count"], 80);
+            assert_eq!(j["cell_stride"], 2);
+            assert_eq!(j["row_stride"], 160);
+            let fields = j["fields"].as_array().unwrap();
+            assert_eq!(fields.len(), 2);
+            assert_eq!(fields[0]["name"], "cv");
+            assert_eq!(fields[0]["offset"], 0);
+            assert_eq!(fields[0]["type"], 1);
+            assert_eq!(fields[1]["name"], "occupancy");
+            assert_eq!(fields[1]["offset"], 1);
+            assert_eq!(fields[1]["type"], 2);
+            let data = decode_base64(j["data"].as_str().unwrap());
+            assert_eq!(data.len(), 2 * 80 * 80);
+            let cv: Vec<u8> = data.iter().step_by(2).copied().collect();
+            let occupancy: Vec<i8> = data[1..].iter().step_by(2).map(|&b| b as i8).collect();
+            assert_eq!(cv, g.cells());
+            let (mut unknown, mut known) = (0, 0);
+            for iy in 0..80 {
+                for ix in 0..80 {
+                    let o = occupancy[iy * 80 + ix];
+                    if g.is_unknown(ix, iy).unwrap() {
+                        assert_eq!(o, -1, "({ix}, {iy})");
+                        assert_eq!(g.cv(ix, iy), 0);
+                        unknown += 1;
+                    } else {
+                        let p = g.probability(ix, iy).unwrap();
+                        assert_eq!(f64::from(o), (100.0 * p).round(), "({ix}, {iy}): {p}");
+                        known += 1;
+                    }
+                }
+            }
+            assert_eq!(Some(unknown), g.unknown_count());
+            assert!(unknown > 0 && known > 0, "{unknown} unknown, {known} known");
+            // Some cell is seen occupied, and some free.
+            assert!(
+                occupancy.iter().any(|&o| o > 50)
+                    && occupancy.iter().any(|&o| (0..20).contains(&o))
+            );
+            assert_eq!(logodds.len(), 80 * 80);
+            // Every grid message of the run has the two fields.
+            assert!(on(&msgs, TOPIC_GRID).all(|m| m.json["fields"].as_array().unwrap().len() == 2));
+        }
+    }
+
+    #[test]
+    fn occupancy_is_minus_one_only_at_the_prior_and_else_the_rounded_percent() {
+        let ev = GridEvidence {
+            logodds: Vec::new(),
+            prior: -1.386_294_4,
+        };
+        assert_eq!(ev.occupancy(ev.prior), -1);
+        assert_eq!(ev.occupancy(ev.prior + 1e-6), 20);
+        assert_eq!(ev.occupancy(0.0), 50);
+        assert_eq!(ev.occupancy(-4.0), 2);
+        assert_eq!(ev.occupancy(3.5), 97);
+        assert_eq!(ev.occupancy(f32::INFINITY), 100);
+        assert_eq!(ev.occupancy(f32::NEG_INFINITY), 0);
     }
 
     #[test]
