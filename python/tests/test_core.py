@@ -142,6 +142,89 @@ def test_grid_row_zero_is_the_lowest_y() -> None:
     assert np.all(np.hypot(x - 2.0, y - 1.5) < 0.5)
 
 
+#: The turret sonar's box run with the Bayesian grid, and a prior other than the default
+#: (so "the prior's probability" is not a value the test could get by accident).
+BAYES = {"grid.update": "bayes", "grid.prior": 0.3}
+
+
+@pytest.fixture(scope="module")
+def bayes_result() -> vff.RunResult:
+    return vff.run(vff.Scenario.builtin("rotating").with_overrides(BAYES))
+
+
+def test_a_bayes_grid_gives_its_logodds_probability_and_unknown_cells(
+    bayes_result: vff.RunResult,
+) -> None:
+    g = bayes_result.grid
+    logodds = bayes_result.grid_logodds
+    p = bayes_result.grid_probability
+    unknown = bayes_result.grid_unknown
+    assert logodds is not None and p is not None and unknown is not None
+    assert isinstance(logodds, np.ndarray) and logodds.dtype == np.float32
+    assert isinstance(p, np.ndarray) and p.dtype == np.float64
+    assert isinstance(unknown, np.ndarray) and unknown.dtype == np.bool_
+    assert logodds.shape == p.shape == unknown.shape == g.shape
+    # The robot saw part of the world: some cells unknown, some not.
+    assert unknown.any() and not unknown.all()
+    # An unknown cell reads CV 0 like a free one, holds the prior's log-odds exactly and the
+    # prior's probability.
+    assert (g[unknown] == 0).all()
+    prior_logodds = np.float32(np.log(0.3 / 0.7))
+    assert (logodds[unknown] == prior_logodds).all()
+    assert (logodds[~unknown] != prior_logodds).all()
+    np.testing.assert_allclose(p[unknown], 0.3, rtol=0, atol=1e-7)
+    np.testing.assert_allclose(
+        p, 1.0 / (1.0 + np.exp(-logodds.astype(np.float64))), rtol=0, atol=1e-15
+    )
+    assert ((p >= 0.0) & (p <= 1.0)).all()
+    # The box is in the map: its cells read a CV and are more likely occupied than not;
+    # cells read free (seen, CV 0, below the prior) exist too.
+    assert (g > 0).any() and (p[g > 0] > 0.5).all()
+    assert ((g == 0) & ~unknown & (p < 0.3)).any()
+
+
+def test_the_evidence_arrays_are_oriented_as_the_grid() -> None:
+    # The post above the path, seen by the turret sonar: its likely-occupied cells lie at
+    # the post (upside down they would lie about y = 0.5), its unknown cells read CV 0.
+    sc = vff.Scenario.from_toml_str(POST_ABOVE_THE_PATH).with_overrides(
+        {"grid.update": "bayes", "sensor.kind": "rotating"}
+    )
+    res = vff.run(sc)
+    p, unknown = res.grid_probability, res.grid_unknown
+    assert p is not None and unknown is not None
+    assert p.shape == unknown.shape == res.grid.shape == (40, 60)
+    xmin, xmax, ymin, ymax = res.grid_extent
+    cell = (xmax - xmin) / p.shape[1]
+    rows, cols = np.nonzero(p > 0.5)
+    assert len(rows) > 0
+    x = xmin + (cols + 0.5) * cell
+    y = ymin + (rows + 0.5) * cell
+    assert np.all(np.hypot(x - 2.0, y - 1.5) < 0.5)
+    # A CV above 0 is a cell more likely occupied than not (CV = round(occupied_cv * L /
+    # logodds_max) for L > 0, so a barely likely one may still read 0).
+    assert (res.grid > 0).any() and (p[res.grid > 0] > 0.5).all()
+    assert (res.grid[unknown] == 0).all()
+
+
+def test_the_evidence_arrays_are_copies(bayes_result: vff.RunResult) -> None:
+    a = bayes_result.grid_logodds
+    assert a is not None
+    a[:] = 99.0
+    b = bayes_result.grid_logodds
+    assert b is not None and not (b == 99.0).any()
+
+
+def test_grids_without_evidence_give_none(fig2b_result: vff.RunResult) -> None:
+    # The cone update (the turret's default) and the axis update (the ideal sensor's)
+    # cannot tell unknown from free.
+    cone = vff.run(vff.Scenario.builtin("rotating").with_overrides({"grid.update": "cone"}))
+    for res in (cone, fig2b_result):
+        assert res.grid_logodds is None
+        assert res.grid_probability is None
+        assert res.grid_unknown is None
+        assert res.grid.shape[0] > 0
+
+
 def test_metrics_and_stats_are_plain_dicts(fig2b_result: vff.RunResult) -> None:
     m = fig2b_result.metrics
     assert {"time_to_goal", "path_ratio", "min_clearance", "zigzag_index"} <= set(m)

@@ -205,6 +205,20 @@ class RunResult:
     def grid(self) -> npt.NDArray[np.uint8]:
         """Final certainty grid, shape (height, width), row 0 at the lowest y."""
     @property
+    def grid_logodds(self) -> npt.NDArray[np.float32] | None:
+        """Final grid's log-odds ``ln(p / (1 - p))`` that each cell is occupied
+        (dimensionless), shape (height, width) oriented as ``grid``; an unknown cell holds
+        exactly the prior's. None unless the grid keeps evidence (``grid.update = "bayes"``
+        or ``grid.source = "truth"``)."""
+    @property
+    def grid_probability(self) -> npt.NDArray[np.float64] | None:
+        """Probability ``1 / (1 + exp(-L))`` (0..1) that each cell of the final grid is
+        occupied, shape (height, width); the prior's where unknown. None without evidence."""
+    @property
+    def grid_unknown(self) -> npt.NDArray[np.bool_] | None:
+        """True where no reading reached the cell (log-odds exactly the prior's; it reads
+        CV 0 like a free cell), shape (height, width). None without evidence."""
+    @property
     def grid_extent(self) -> tuple[float, float, float, float]:
         """``(xmin, xmax, ymin, ymax)`` of the grid, m."""
     @property

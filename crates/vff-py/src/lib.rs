@@ -7,8 +7,8 @@
 //!
 //! - [`scenario`]: `Scenario` (builtin, from_toml, from_toml_str, from_dict,
 //!   with_overrides, to_dict, to_toml);
-//! - [`result`]: `RunResult` (numpy trajectory, readings DataFrame, grid, metrics, dense
-//!   output sampling);
+//! - [`result`]: `RunResult` (numpy trajectory, readings DataFrame, grid and its log-odds
+//!   evidence, metrics, dense output sampling);
 //! - [`runner`]: `run`, `run_many` (Rust threads, GIL released, Ctrl-C), `list_scenarios`;
 //! - [`bench`]: `_bench` and `_bench_plan`, behind `vff.bench`;
 //! - [`convert`]: Python <-> TOML values.

@@ -33,6 +33,28 @@ impl PyRunResult {
         PyArray1::from_iter(py, self.inner.samples.iter().map(f))
     }
 
+    /// `f(ix, iy)` of every cell of the final grid, row-major like its cells (row 0 at the
+    /// lowest y).
+    fn per_cell<T>(&self, f: impl Fn(usize, usize) -> T) -> Vec<T> {
+        let g = &self.inner.grid;
+        (0..g.height())
+            .flat_map(|iy| (0..g.width()).map(move |ix| (ix, iy)))
+            .map(|(ix, iy)| f(ix, iy))
+            .collect()
+    }
+
+    /// `values` (one per cell, row-major) as a (height, width) array, oriented as `grid`.
+    fn grid_array<'py, T: numpy::Element>(
+        &self,
+        py: Python<'py>,
+        values: Vec<T>,
+    ) -> PyResult<Bound<'py, PyArray2<T>>> {
+        let g = &self.inner.grid;
+        let a = Array2::from_shape_vec((g.height(), g.width()), values)
+            .map_err(|e| crate::errors::VffError::new_err(format!("grid shape: {e}")))?;
+        Ok(a.into_pyarray(py))
+    }
+
     /// A pandas DataFrame of `columns` (name, array) in order.
     fn frame<'py>(
         py: Python<'py>,
@@ -135,11 +157,54 @@ impl PyRunResult {
     /// the lowest y (show it with `imshow(grid, origin="lower", extent=grid_extent)`).
     #[getter]
     fn grid<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<u8>>> {
+        guard(|| self.grid_array(py, self.inner.grid.cells().to_vec()))
+    }
+
+    /// The final grid's evidence: the log-odds `L = ln(p / (1 - p))` that each cell is
+    /// occupied (dimensionless, natural log), float32, shape (height, width), oriented as
+    /// `grid`; an unknown cell holds exactly the prior's. `None` when the run's grid keeps no
+    /// evidence (only `grid.update = "bayes"` and `grid.source = "truth"` do; the axis and
+    /// cone updates cannot tell unknown from free).
+    #[getter]
+    fn grid_logodds<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyArray2<f32>>>> {
         guard(|| {
             let g = &self.inner.grid;
-            let a = Array2::from_shape_vec((g.height(), g.width()), g.cells().to_vec())
-                .map_err(|e| crate::errors::VffError::new_err(format!("grid shape: {e}")))?;
-            Ok(a.into_pyarray(py))
+            g.logodds()
+                .map(|l| self.grid_array(py, l.to_vec()))
+                .transpose()
+        })
+    }
+
+    /// The final grid's probability that each cell is occupied, `1 / (1 + exp(-L))` of
+    /// `grid_logodds` (0..1; the prior's for an unknown cell), float64, shape (height, width),
+    /// oriented as `grid`; `None` when the grid keeps no evidence.
+    #[getter]
+    fn grid_probability<'py>(
+        &self,
+        py: Python<'py>,
+    ) -> PyResult<Option<Bound<'py, PyArray2<f64>>>> {
+        guard(|| {
+            let g = &self.inner.grid;
+            if g.logodds().is_none() {
+                return Ok(None);
+            }
+            let p = self.per_cell(|ix, iy| g.probability(ix, iy).unwrap_or(f64::NAN));
+            self.grid_array(py, p).map(Some)
+        })
+    }
+
+    /// Where the final grid is unknown: bool, shape (height, width), oriented as `grid`, True
+    /// where no reading has said anything about the cell (its log-odds are exactly the
+    /// prior's; it reads CV 0 like a free cell). `None` when the grid keeps no evidence.
+    #[getter]
+    fn grid_unknown<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyArray2<bool>>>> {
+        guard(|| {
+            let g = &self.inner.grid;
+            if g.logodds().is_none() {
+                return Ok(None);
+            }
+            let u = self.per_cell(|ix, iy| g.is_unknown(ix, iy).unwrap_or(false));
+            self.grid_array(py, u).map(Some)
         })
     }
 
