@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -63,6 +64,90 @@ def test_the_last_grid_equals_the_final_grid(
     xmin, xmax, ymin, ymax = res.grid_extent
     assert last["origin_x"] == pytest.approx(xmin) and last["origin_y"] == pytest.approx(ymin)
     assert last["origin_x"] + last["width"] * last["cell_size"] == pytest.approx(xmax)
+
+
+def _grid_messages(path: Path) -> list[tuple[int, bytes, Any]]:
+    """Every ``/grid`` message of a log: log time (ns), raw bytes, decoded protobuf."""
+    from mcap.reader import make_reader
+    from mcap_protobuf.decoder import DecoderFactory
+
+    with path.open("rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        return [
+            (message.log_time, bytes(message.data), decoded)
+            for _, _, message, decoded in reader.iter_decoded_messages(topics=["/grid"])
+        ]
+
+
+@pytest.fixture(scope="module")
+def bayes_recorded(
+    tmp_path_factory: pytest.TempPathFactory,
+) -> tuple[vff.RunResult, dict[str, pd.DataFrame], Path]:
+    path = tmp_path_factory.mktemp("log") / "bayes.mcap"
+    sc = vff.Scenario.builtin("rotating").with_overrides({"grid.update": "bayes"})
+    res = vff.run(sc, record=path)
+    return res, vff.read_log(path), path
+
+
+def test_a_bayes_log_carries_the_occupancy_with_minus_one_where_unknown(
+    bayes_recorded: tuple[vff.RunResult, dict[str, pd.DataFrame], Path],
+) -> None:
+    res, log, path = bayes_recorded
+    unknown, p = res.grid_unknown, res.grid_probability
+    assert unknown is not None and p is not None
+    assert unknown.any() and not unknown.all()
+    # The last message: two fields, interleaved per cell.
+    _, _, msg = max(_grid_messages(path), key=lambda m: m[0])
+    assert [(f.name, f.offset, f.type) for f in msg.fields] == [
+        ("cv", 0, 1),  # UINT8
+        ("occupancy", 1, 2),  # INT8
+    ]
+    assert msg.cell_stride == 2
+    assert msg.row_stride == 2 * msg.column_count
+    # read_log: the CVs as before, the occupancy beside them.
+    last = log["/grid"].iloc[-1]
+    np.testing.assert_array_equal(last["data"], res.grid)
+    occupancy = last["occupancy"]
+    assert occupancy.dtype == np.int8 and occupancy.shape == res.grid.shape
+    assert (occupancy[unknown] == -1).all()
+    known = occupancy[~unknown]
+    assert ((known >= 0) & (known <= 100)).all()
+    np.testing.assert_array_equal(known, np.floor(100.0 * p[~unknown] + 0.5))
+    assert (known > 50).any() and (known < 20).any()  # the box, and free space
+    # Every grid message of the run has it.
+    assert all(isinstance(o, np.ndarray) for o in log["/grid"]["occupancy"])
+
+
+def test_a_grid_without_evidence_is_logged_as_before_in_one_field(
+    recorded: tuple[vff.RunResult, dict[str, pd.DataFrame], Path], tmp_path: Path
+) -> None:
+    cone_path = tmp_path / "cone.mcap"
+    vff.run(
+        vff.Scenario.builtin("rotating").with_overrides({"grid.update": "cone"}), record=cone_path
+    )
+    for path in (recorded[2], cone_path):
+        grids = _grid_messages(path)
+        assert len(grids) > 5
+        for log_time, data, msg in grids:
+            assert [(f.name, f.offset, f.type) for f in msg.fields] == [("cv", 0, 1)]
+            assert msg.cell_stride == 1
+            assert msg.row_stride == msg.column_count
+            # The bytes are those of the one-field message rebuilt from its parts, as the
+            # recorder wrote it before the occupancy field.
+            old = type(msg)()
+            old.timestamp.CopyFrom(msg.timestamp)
+            old.frame_id = "world"
+            old.pose.CopyFrom(msg.pose)
+            old.column_count = msg.column_count
+            old.cell_size.CopyFrom(msg.cell_size)
+            old.row_stride = msg.column_count
+            old.cell_stride = 1
+            field = old.fields.add()
+            field.name, field.offset, field.type = "cv", 0, 1
+            old.data = msg.data
+            assert old.SerializeToString() == data, log_time
+        log = vff.read_log(path)
+        assert log["/grid"]["occupancy"].isna().all()
 
 
 def test_sonar_scans_hold_every_reading(

@@ -13,8 +13,13 @@ topic                     columns
 ``/robot/path``           ``log_time, t, poses`` (an ``(n, 3)`` array of x, y, theta)
 ``/sonar``                ``log_time, t, x, y, bearing, range, intensity, echo``, one row
                           per reading (a ring's scan is split into its rays)
-``/grid``                 ``log_time, t, width, height, cell_size, origin_x, origin_y, data``
-                          (``data``: a ``(height, width)`` uint8 array, row 0 = lowest y)
+``/grid``                 ``log_time, t, width, height, cell_size, origin_x, origin_y, data,
+                          occupancy`` (``data``: the CVs, a ``(height, width)`` uint8 array,
+                          row 0 = lowest y; ``occupancy``: when the grid keeps evidence
+                          (``grid.update = "bayes"``, ``grid.source = "truth"``) an int8
+                          array of the same shape, -1 for an unknown cell, else the
+                          probability that it is occupied in percent, 0..100; None for
+                          other runs and older logs)
 ``/events``               ``log_time, t, level, message``
 ``/forces``               ``log_time, t, repulsive_x, repulsive_y, attractive_x,
                           attractive_y, resultant_x, resultant_y``
@@ -136,18 +141,28 @@ def _sonar_rows(msg: Json, t: float, meta: Json) -> list[Json]:
 
 
 def _grid_row(msg: Json, t: float, meta: Json) -> Json:
+    """A ``foxglove.Grid``: each field taken by its name and offset, stepping by
+    ``cell_stride``. ``data`` is the ``cv`` field (else the first); ``occupancy`` the
+    ``occupancy`` field (int8, -1 unknown, else percent) of a grid that keeps evidence, None
+    when the message has none (a log before it, or an axis or cone run)."""
     width = int(msg.get("column_count", 0))
     row_stride = int(msg.get("row_stride", width))
     cell_stride = int(msg.get("cell_stride", 1))
-    fields = msg.get("fields", [])
-    offset = int(fields[0].get("offset", 0)) if fields else 0
-    data = msg.get("data", b"")
+    fields = [f for f in msg.get("fields", []) if isinstance(f, Mapping)]
+    by_name = {str(f.get("name", "")): f for f in fields}
+    raw = msg.get("data", b"")
     raw = np.frombuffer(
-        data if isinstance(data, (bytes, bytearray)) else base64.b64decode(data), dtype=np.uint8
+        raw if isinstance(raw, (bytes, bytearray)) else base64.b64decode(raw), dtype=np.uint8
     )
     height = len(raw) // row_stride if row_stride > 0 else 0
     rows = raw[: height * row_stride].reshape(height, row_stride)
-    data = rows[:, offset : offset + width * cell_stride : cell_stride][:, :width].copy()
+
+    def field(f: Mapping[str, Any] | None) -> np.ndarray:
+        offset = int(f.get("offset", 0) or 0) if f is not None else 0
+        return rows[:, offset : offset + width * cell_stride : cell_stride][:, :width].copy()
+
+    cv = by_name.get("cv", fields[0] if fields else None)
+    occupancy = by_name.get("occupancy")
     cell = msg.get("cell_size", {})
     ox, oy, _ = _pose(msg.get("pose", {}))
     return {
@@ -157,7 +172,8 @@ def _grid_row(msg: Json, t: float, meta: Json) -> Json:
         "cell_size": _num(cell.get("x")),
         "origin_x": ox,
         "origin_y": oy,
-        "data": data,
+        "data": field(cv),
+        "occupancy": field(occupancy).view(np.int8) if occupancy is not None else None,
     }
 
 
