@@ -10,6 +10,7 @@ import matplotlib
 matplotlib.use("Agg")
 
 import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 import pytest  # noqa: E402
 import vff  # noqa: E402
@@ -61,6 +62,36 @@ def test_compare_overlays_paths_with_a_legend(fig2b: vff.RunResult, tmp_path: Pa
     assert _written(ax, tmp_path / "compare.png") > 10_000
     with pytest.raises(ValueError, match="labels"):
         plot.compare([fig2a, fig2b], ["only one"])
+
+
+def test_trajectory_draws_unknown_cells_in_their_own_light_colour(
+    fig2b: vff.RunResult, tmp_path: Path
+) -> None:
+    from matplotlib.colors import to_rgba
+
+    bayes = vff.run(vff.Scenario.builtin("rotating").with_overrides({"grid.update": "bayes"}))
+    unknown = bayes.grid_unknown
+    assert unknown is not None and unknown.any()
+    ax = plot.trajectory(bayes)
+    images = [im for im in ax.images if im.get_label() == plot.UNKNOWN_LABEL]
+    assert len(images) == 1
+    im = images[0]
+    # Drawn where the grid is unknown, and nowhere else, in the one light colour, under the
+    # CVs and on the grid's extent.
+    shown = ~np.ma.getmaskarray(im.get_array())
+    np.testing.assert_array_equal(shown, unknown)
+    assert tuple(im.get_extent()) == pytest.approx(bayes.grid_extent)
+    assert to_rgba(im.get_cmap()(1.0)) == to_rgba(plot.UNKNOWN_COLOR)
+    r, g, b, _ = to_rgba(plot.UNKNOWN_COLOR)
+    assert min(r, g, b) > 0.75 and not r == g == b  # light, and not a grey of the CVs
+    assert _written(ax, tmp_path / "unknown.png") > 10_000
+    # A grid without evidence: no such image.
+    ax = plot.trajectory(fig2b)
+    assert ax.images and not [im for im in ax.images if im.get_label() == plot.UNKNOWN_LABEL]
+    plt.close("all")
+    ax = plot.compare([bayes, fig2b], ["bayes", "axis"])
+    assert [im for im in ax.images if im.get_label() == plot.UNKNOWN_LABEL]
+    plt.close("all")
 
 
 def test_sweep_map_hatches_cells_with_unreached_runs(tmp_path: Path) -> None:

@@ -1,8 +1,10 @@
 """Pictures of runs and sweeps with matplotlib (``pip install vff[plot]``).
 
 - :func:`trajectory`: one run's path coloured by speed (or time, clearance, turn rate)
-  over the world's obstacles and its final certainty grid, with the start, the target and
-  its tolerance circle;
+  over the world's obstacles and its final certainty grid (occupied cells grey; with
+  ``grid.update = "bayes"`` or ``grid.source = "truth"`` the unknown cells, those no
+  reading reached, pale blue: :data:`UNKNOWN_COLOR`), with the start, the target and its
+  tolerance circle;
 - :func:`compare`: several runs' paths overlaid on the world, with a legend outside the
   data (to the right of the axes);
 - :func:`sweep_map`: a heat map of a metric over two swept parameters, with the cells in
@@ -29,7 +31,7 @@ if TYPE_CHECKING:
 
     from . import RunResult
 
-__all__ = ["trajectory", "compare", "sweep_map", "histogram"]
+__all__ = ["trajectory", "compare", "sweep_map", "histogram", "UNKNOWN_COLOR", "UNKNOWN_LABEL"]
 
 #: What ``color_by`` may name: RunResult attribute and colour-bar label.
 _COLOR_BY = {
@@ -41,6 +43,14 @@ _COLOR_BY = {
 
 #: The largest certainty value of the default grid (the colour scale's top).
 _CV_MAX = 15
+
+#: The colour of the grid's unknown cells (no reading reached them), when the run's grid
+#: keeps evidence (``grid.update = "bayes"``, ``grid.source = "truth"``): a pale blue,
+#: apart from the white of free cells and the greys of occupied ones.
+UNKNOWN_COLOR = "#d6e6f5"
+
+#: The label of the image of unknown cells (``AxesImage.get_label()``).
+UNKNOWN_LABEL = "unknown cells"
 
 _OUTCOME_MARKERS = {
     "collided": ("X", "red"),
@@ -94,11 +104,30 @@ def _cv_max(res: RunResult) -> int:
 
 
 def _draw_grid(ax: Axes, res: RunResult, alpha: float = 1.0) -> None:
+    """The final grid: CVs above 0 in grey (darker = higher), and, when the run's grid
+    keeps evidence (``res.grid_unknown`` is not None), its unknown cells in
+    :data:`UNKNOWN_COLOR` (they read CV 0 like free cells, which stay blank)."""
+    from matplotlib.colors import ListedColormap
+
     grid = np.asarray(res.grid)
     if grid.ndim != 2 or grid.size == 0:
         return
     masked = np.ma.masked_equal(grid, 0)
     xmin, xmax, ymin, ymax = (float(v) for v in res.grid_extent)
+    unknown = res.grid_unknown
+    if unknown is not None and unknown.shape == grid.shape and unknown.any():
+        ax.imshow(
+            np.ma.masked_where(~unknown, np.ones(grid.shape)),
+            extent=(xmin, xmax, ymin, ymax),
+            origin="lower",
+            cmap=ListedColormap([UNKNOWN_COLOR]),
+            vmin=0.0,
+            vmax=1.0,
+            interpolation="nearest",
+            alpha=alpha,
+            zorder=0,
+            label=UNKNOWN_LABEL,
+        )
     ax.imshow(
         masked,
         extent=(xmin, xmax, ymin, ymax),
@@ -258,10 +287,12 @@ def trajectory(
     color_by: str | None = "speed",
 ) -> Axes:
     """Draw one run: the world's obstacles (``show_world``), its final certainty grid
-    (grey, ``show_grid``), its path coloured by ``color_by`` (``"speed"``, ``"time"``,
-    ``"clearance"``, ``"omega"``, or ``None`` for one colour) with a colour bar, the start
-    (dot and heading arrow), the target (star and tolerance circle) and, for a run that did
-    not reach, where it ended. Returns the Axes."""
+    (grey, ``show_grid``; when the grid keeps evidence, ``res.grid_unknown`` not None, its
+    unknown cells, those no reading reached, in a light colour of their own,
+    :data:`UNKNOWN_COLOR`, pale blue), its path coloured by ``color_by`` (``"speed"``,
+    ``"time"``, ``"clearance"``, ``"omega"``, or ``None`` for one colour) with a colour
+    bar, the start (dot and heading arrow), the target (star and tolerance circle) and, for
+    a run that did not reach, where it ended. Returns the Axes."""
     plt = _mpl()
     from matplotlib.collections import LineCollection
 
@@ -315,8 +346,9 @@ def compare(
 ) -> Axes:
     """Overlay the paths of several runs, one colour each, with a legend (outside the
     axes, to the right) giving each label and outcome. ``show_world`` draws the first
-    run's obstacles and ``show_grid`` its final certainty grid underneath. Returns the
-    Axes."""
+    run's obstacles and ``show_grid`` its final certainty grid underneath (with its unknown
+    cells in pale blue when it keeps evidence, as :func:`trajectory` draws them). Returns
+    the Axes."""
     _mpl()
     results = list(results)
     if not results:
