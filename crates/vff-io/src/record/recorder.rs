@@ -565,6 +565,58 @@ mod tests {
     }
 
     #[test]
+    fn a_change_of_evidence_alone_makes_the_grid_due() {
+        use crate::record::tests::{decode_base64, post};
+        use vff_core::grid::{BayesUpdate, GridUpdate};
+        use vff_core::navigator::Reading;
+        let mut s = setup(post(), SensorKind::Rotating);
+        s.navigator.grid.update = GridUpdate::Bayes(BayesUpdate::default());
+        let mut nav = vff_core::sim::check(&s).unwrap();
+        let opts = RecordOptions {
+            background: false,
+            ..RecordOptions::default()
+        };
+        let mut rec = Recorder::new(Cursor::new(Vec::new()), &s, opts).unwrap();
+        let sample = |t: f64| Sample {
+            t,
+            x: 0.0,
+            y: 0.0,
+            theta: 0.0,
+            v: 0.0,
+            omega: 0.0,
+            clearance: 1.0,
+        };
+        rec.record_sample(&sample(0.0), &nav);
+        // A reading without echo away from the post: free evidence only, every CV stays 0.
+        let _ = nav
+            .on_reading(Reading {
+                pose: Pose2::new(0.0, 0.0, 0.0),
+                time: 0.1,
+                angle: 0.0,
+                range: None,
+            })
+            .unwrap();
+        assert!(nav.grid().cells().iter().all(|&c| c == 0));
+        let unknown = nav.grid().unknown_count().unwrap();
+        assert!(unknown < 80 * 80);
+        // Past the min period (0.5 s) but not the period (1 s): due only as a change.
+        rec.record_sample(&sample(0.6), &nav);
+        let bytes = rec.finish().unwrap().into_inner();
+        let msgs = messages(&bytes);
+        let grids: Vec<_> = on(&msgs, TOPIC_GRID).collect();
+        assert_eq!(grids.len(), 2);
+        assert_eq!(grids[1].log_time, nanos(0.6));
+        let data = decode_base64(grids[1].json["data"].as_str().unwrap());
+        let seen = data[1..]
+            .iter()
+            .step_by(2)
+            .filter(|&&o| o as i8 != -1)
+            .count();
+        assert_eq!(seen, 80 * 80 - unknown);
+        assert!(data.iter().step_by(2).all(|&cv| cv == 0));
+    }
+
+    #[test]
     fn create_in_a_missing_directory_is_an_error_naming_the_path() {
         let path = std::env::temp_dir()
             .join("vff-no-such-dir-8c1f")
