@@ -243,8 +243,12 @@ def test_a_log_of_the_earlier_json_recorder_reads_as_the_same_run_recorded_now(
 ) -> None:
     old = vff.read_log(JSON_LOG)
     assert old["/grid"].attrs["metadata"]["log_format"] == "vff-run-log/1"
-    # The same scenario (its text is in the log), recorded by today's protobuf recorder.
-    scenario = vff.Scenario.from_toml_str(old["/grid"].attrs["metadata"]["scenario"], "fixture")
+    # The same scenario (its text is in the log), recorded by today's protobuf recorder. The
+    # fixture was recorded when the rotating sonar's grid update defaulted to "cone": pinned
+    # here, so a later default (main makes it "bayes") does not change the run compared.
+    scenario = vff.Scenario.from_toml_str(
+        old["/grid"].attrs["metadata"]["scenario"], "fixture"
+    ).with_overrides({"grid.update": "cone"})
     path = tmp_path / "now.mcap"
     vff.run(scenario, record=path)
     new = vff.read_log(path)
