@@ -22,7 +22,7 @@ use vff_core::metrics::{Outcome, Sample};
 use vff_core::navigator::Navigator;
 use vff_core::sim::{Observer, ReadingRecord, Severity};
 
-use super::encode::{Encoder, GridFrame, GridMeta, Item};
+use super::encode::{Encoder, GridEvidence, GridFrame, GridMeta, Item};
 use super::writer::{
     Background, Command, Dropped, Shared, Sink, copy_error, run_on_worker, serve, writer_gone,
 };
@@ -32,6 +32,10 @@ use super::{LogLevel, RecordError, RecordOptions, RecordScene, TIME_SLACK};
 #[derive(Debug, Default)]
 struct GridTrack {
     cells: Vec<u8>,
+    /// The log-odds as last seen, when the grid keeps evidence (else empty, never copied).
+    logodds: Vec<f32>,
+    /// The prior's log-odds, when the grid keeps evidence.
+    prior: Option<f32>,
     /// The grid's revision when `cells` was last compared with it.
     revision: Option<u64>,
     meta: Option<GridMeta>,
@@ -413,9 +417,15 @@ impl<W: Write + Seek + Send + 'static> Recorder<W> {
         let track = &mut self.grid;
         let revision = grid.revision();
         let cells = grid.cells();
-        if track.revision == Some(revision) && track.cells.len() == cells.len() {
+        // The evidence (`None` for the axis and cone updates: nothing more is copied).
+        let logodds = grid.logodds();
+        let same_layout = track.meta.is_some()
+            && track.cells.len() == cells.len()
+            && track.prior == grid.prior_logodds()
+            && track.logodds.len() == logodds.map_or(0, <[f32]>::len);
+        if track.revision == Some(revision) && same_layout {
             // Unchanged since the last look.
-        } else if track.meta.is_none() || track.cells.len() != cells.len() {
+        } else if !same_layout {
             track.meta = Some(GridMeta {
                 width: grid.width(),
                 cell_size: grid.cell_size(),
@@ -423,12 +433,28 @@ impl<W: Write + Seek + Send + 'static> Recorder<W> {
             });
             track.cells.clear();
             track.cells.extend_from_slice(cells);
+            track.logodds.clear();
+            track.logodds.extend_from_slice(logodds.unwrap_or(&[]));
+            track.prior = grid.prior_logodds();
             track.dirty = true;
             track.time = t;
-        } else if track.cells.as_slice() != cells {
-            track.cells.copy_from_slice(cells);
-            track.dirty = true;
-            track.time = t;
+        } else {
+            let mut changed = false;
+            if track.cells.as_slice() != cells {
+                track.cells.copy_from_slice(cells);
+                changed = true;
+            }
+            // Evidence can change where no CV does (an unknown cell seen free).
+            if let Some(l) = logodds
+                && track.logodds.as_slice() != l
+            {
+                track.logodds.copy_from_slice(l);
+                changed = true;
+            }
+            if changed {
+                track.dirty = true;
+                track.time = t;
+            }
         }
         track.revision = Some(revision);
         let due = match track.written {
@@ -462,6 +488,10 @@ impl<W: Write + Seek + Send + 'static> Recorder<W> {
             t,
             meta,
             cells: track.cells.clone(),
+            evidence: track.prior.map(|prior| GridEvidence {
+                logodds: track.logodds.clone(),
+                prior,
+            }),
         }))
     }
 }
@@ -532,6 +562,58 @@ mod tests {
             "{}",
             times.len()
         );
+    }
+
+    #[test]
+    fn a_change_of_evidence_alone_makes_the_grid_due() {
+        use crate::record::tests::{decode_base64, post};
+        use vff_core::grid::{BayesUpdate, GridUpdate};
+        use vff_core::navigator::Reading;
+        let mut s = setup(post(), SensorKind::Rotating);
+        s.navigator.grid.update = GridUpdate::Bayes(BayesUpdate::default());
+        let mut nav = vff_core::sim::check(&s).unwrap();
+        let opts = RecordOptions {
+            background: false,
+            ..RecordOptions::default()
+        };
+        let mut rec = Recorder::new(Cursor::new(Vec::new()), &s, opts).unwrap();
+        let sample = |t: f64| Sample {
+            t,
+            x: 0.0,
+            y: 0.0,
+            theta: 0.0,
+            v: 0.0,
+            omega: 0.0,
+            clearance: 1.0,
+        };
+        rec.record_sample(&sample(0.0), &nav);
+        // A reading without echo away from the post: free evidence only, every CV stays 0.
+        let _ = nav
+            .on_reading(Reading {
+                pose: Pose2::new(0.0, 0.0, 0.0),
+                time: 0.1,
+                angle: 0.0,
+                range: None,
+            })
+            .unwrap();
+        assert!(nav.grid().cells().iter().all(|&c| c == 0));
+        let unknown = nav.grid().unknown_count().unwrap();
+        assert!(unknown < 80 * 80);
+        // Past the min period (0.5 s) but not the period (1 s): due only as a change.
+        rec.record_sample(&sample(0.6), &nav);
+        let bytes = rec.finish().unwrap().into_inner();
+        let msgs = messages(&bytes);
+        let grids: Vec<_> = on(&msgs, TOPIC_GRID).collect();
+        assert_eq!(grids.len(), 2);
+        assert_eq!(grids[1].log_time, nanos(0.6));
+        let data = decode_base64(grids[1].json["data"].as_str().unwrap());
+        let seen = data[1..]
+            .iter()
+            .step_by(2)
+            .filter(|&&o| o as i8 != -1)
+            .count();
+        assert_eq!(seen, 80 * 80 - unknown);
+        assert!(data.iter().step_by(2).all(|&cv| cv == 0));
     }
 
     #[test]
