@@ -37,9 +37,10 @@ use crate::math::{Pose2, Vec2, angle_diff, heading_of, norm, sin_cos, sqrt, unit
 /// Log-odds above the prior's from which a cell of a grid with evidence
 /// ([`crate::grid::GridUpdate::Bayes`]) blocks the robot's disc, whatever its CV: the
 /// navigators read where the echoes most likely came from, the governor does not bet on
-/// it. 1.2 (from the default prior 0.1 to about 0.27) was chosen on the generated worlds
-/// (issue 22): any echo's share (0.02) cost a fifth of the arrivals to halt the robot at
-/// every smear, a CV of 1 (p = 1/2) let 3-7 % of the runs collide.
+/// it. 1.2 (from the default prior 0.2 to about 0.45) was chosen on the generated worlds
+/// (issue 22, with a prior of 0.1 then): any echo's share (0.02) cost a fifth of the
+/// arrivals to halt the robot at every smear, a CV of 1 (p = 1/2) let 3-7 % of the runs
+/// collide.
 pub const ECHO_EVIDENCE: f32 = 1.2;
 
 /// Readings the governor remembers (the newest ones).

@@ -1,13 +1,11 @@
 //! Log-odds evidence with an unknown state ([`super::BayesUpdate`]): the per-cell store and
 //! the update of one reading.
 
+use super::{BayesUpdate, Beam, CertaintyGrid, GridConfig, GridSource, GridUpdate};
+use crate::beam;
+use crate::math::{Vec2, atan2};
 use alloc::vec;
 use alloc::vec::Vec;
-use core::f64::consts::FRAC_PI_2;
-
-use super::{BayesUpdate, CertaintyGrid, GridConfig, GridSource, GridUpdate};
-use crate::beam;
-use crate::math::{Vec2, atan2, sin_cos};
 
 /// The log-odds of every cell and what tells one viewpoint's readings apart.
 #[derive(Debug, Clone)]
@@ -117,34 +115,26 @@ impl CertaintyGrid {
         time: f64,
     ) {
         let s = self.cfg.cell_size;
-        let half_cell = 0.5 * s;
         let half = b.half_angle;
-        let (sin_b, cos_b) = sin_cos(bearing);
-        let axis = Vec2::new(cos_b, sin_b);
-        let wide = (half * (1.0 + 1e-9)).min(FRAC_PI_2);
-        let (_, cos_wide) = sin_cos(wide);
-        let cos2 = cos_wide * cos_wide;
         let clear = b.clear_range.min(max_range);
-        let reach = match echo {
-            Some(r) => r + half_cell,
-            None => clear,
-        };
-        let Some((x0, x1, y0, y1)) = self.sector_box(origin, bearing, wide, cos2, reach) else {
+        let Some(Beam {
+            axis,
+            cos2,
+            x0,
+            x1,
+            y0,
+            y1,
+            own,
+            hit,
+            arc_in2,
+            arc_out2,
+            inner2,
+        }) = self.beam(origin, bearing, half, echo, clear)
+        else {
             return;
         };
         let width = self.cfg.width;
         let o = self.cfg.origin;
-        let linear = |c: Option<(usize, usize)>| c.map_or(usize::MAX, |(ix, iy)| iy * width + ix);
-        let own = linear(self.world_to_cell(origin));
-        let hit = linear(echo.and_then(|r| self.world_to_cell(origin + axis * r)));
-        let (arc_in2, arc_out2, inner2) = match echo {
-            Some(r) => {
-                let inner = r - half_cell;
-                let inner2 = if inner > 0.0 { inner * inner } else { 0.0 };
-                (inner2, (r + half_cell) * (r + half_cell), inner2)
-            }
-            None => (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY),
-        };
         let occupied_cv = self.cfg.occupied_cv;
         let Some(ev) = self.evidence.as_mut() else {
             return;

@@ -1,10 +1,8 @@
 //! The beam-aware cone update ([`super::ConeUpdate`]).
 
-use core::f64::consts::FRAC_PI_2;
-
-use super::{CertaintyGrid, ConeUpdate};
+use super::{Beam, CertaintyGrid, ConeUpdate};
 use crate::beam;
-use crate::math::{Vec2, atan2, sin_cos};
+use crate::math::{Vec2, atan2};
 
 impl CertaintyGrid {
     /// The beam-aware cone update ([`ConeUpdate`]): one pass over the sector's bounding box;
@@ -20,34 +18,25 @@ impl CertaintyGrid {
         max_range: f64,
     ) {
         let s = self.cfg.cell_size;
-        let half_cell = 0.5 * s;
         let half = cone.half_angle;
-        let (sin_b, cos_b) = sin_cos(bearing);
-        let axis = Vec2::new(cos_b, sin_b);
-        let wide = (half * (1.0 + 1e-9)).min(FRAC_PI_2);
-        let (_, cos_wide) = sin_cos(wide);
-        let cos2 = cos_wide * cos_wide;
-        let reach = match echo {
-            Some(r) => r + half_cell,
-            None => max_range,
-        };
-        let Some((x0, x1, y0, y1)) = self.sector_box(origin, bearing, wide, cos2, reach) else {
+        let Some(Beam {
+            axis,
+            cos2,
+            x0,
+            x1,
+            y0,
+            y1,
+            own,
+            hit,
+            arc_in2,
+            arc_out2,
+            inner2,
+        }) = self.beam(origin, bearing, half, echo, max_range)
+        else {
             return;
         };
         let o = self.cfg.origin;
         let width = self.cfg.width;
-        let linear = |c: Option<(usize, usize)>| c.map_or(usize::MAX, |(ix, iy)| iy * width + ix);
-        let own = linear(self.world_to_cell(origin));
-        let hit = linear(echo.and_then(|r| self.world_to_cell(origin + axis * r)));
-        // Squared radii: the arc is `arc_in2 <= d2 <= arc_out2`; inside is `d2 < inner2`.
-        let (arc_in2, arc_out2, inner2) = match echo {
-            Some(r) => {
-                let inner = r - half_cell;
-                let inner2 = if inner > 0.0 { inner * inner } else { 0.0 };
-                (inner2, (r + half_cell) * (r + half_cell), inner2)
-            }
-            None => (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY),
-        };
         let (inc, dec, max) = (self.cfg.increment, self.cfg.decrement, self.cfg.cv_max);
         for iy in y0..=y1 {
             let vy = o.y + (iy as f64 + 0.5) * s - origin.y;

@@ -95,6 +95,30 @@ impl CellRect {
     }
 }
 
+/// The geometry of one reading's beam on the grid, shared by the beam-aware update rules
+/// (`cone`, `bayes`): the sector's bounding box, the sensor's and the echo's cells, the
+/// range arc and the inside, and a cheap `cos^2` test a hair wider than the cone.
+#[derive(Debug, Clone, Copy)]
+struct Beam {
+    /// The acoustic axis, a unit vector.
+    axis: Vec2,
+    /// `cos^2` of the widened half-angle: a cell centre outside it is outside the cone.
+    cos2: f64,
+    /// Inclusive column and row ranges of the sector's bounding box.
+    x0: usize,
+    x1: usize,
+    y0: usize,
+    y1: usize,
+    /// Linear index of the sensor's own cell and of the echo's axis cell (`usize::MAX`:
+    /// none).
+    own: usize,
+    hit: usize,
+    /// Squared radii: the arc is `arc_in2 <= d2 <= arc_out2`, the inside `d2 < inner2`.
+    arc_in2: f64,
+    arc_out2: f64,
+    inner2: f64,
+}
+
 /// The certainty grid: CVs `0..=cv_max` on a rectangle of square cells (see the module docs
 /// for the layout).
 #[derive(Debug, Clone)]
@@ -415,6 +439,53 @@ impl CertaintyGrid {
             (GridUpdate::Axis, Some(_)) => self.update_cone(origin, bearing, echo, max_range),
             (GridUpdate::Axis, None) => self.update_axis(origin, bearing, echo, max_range),
         }
+    }
+
+    /// The beam of a reading from `origin` along `bearing` with half-angle `half` (rad), an
+    /// echo within range or none, the sector reaching to the echo's arc or to `no_echo`
+    /// metres; `None` when the sector misses the map.
+    fn beam(
+        &self,
+        origin: Vec2,
+        bearing: f64,
+        half: f64,
+        echo: Option<f64>,
+        no_echo: f64,
+    ) -> Option<Beam> {
+        let half_cell = 0.5 * self.cfg.cell_size;
+        let (sin_b, cos_b) = sin_cos(bearing);
+        let axis = Vec2::new(cos_b, sin_b);
+        let wide = (half * (1.0 + 1e-9)).min(core::f64::consts::FRAC_PI_2);
+        let (_, cos_wide) = sin_cos(wide);
+        let cos2 = cos_wide * cos_wide;
+        let reach = match echo {
+            Some(r) => r + half_cell,
+            None => no_echo,
+        };
+        let (x0, x1, y0, y1) = self.sector_box(origin, bearing, wide, cos2, reach)?;
+        let width = self.cfg.width;
+        let linear = |c: Option<(usize, usize)>| c.map_or(usize::MAX, |(ix, iy)| iy * width + ix);
+        let (arc_in2, arc_out2, inner2) = match echo {
+            Some(r) => {
+                let inner = r - half_cell;
+                let inner2 = if inner > 0.0 { inner * inner } else { 0.0 };
+                (inner2, (r + half_cell) * (r + half_cell), inner2)
+            }
+            None => (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY),
+        };
+        Some(Beam {
+            axis,
+            cos2,
+            x0,
+            x1,
+            y0,
+            y1,
+            own: linear(self.world_to_cell(origin)),
+            hit: linear(echo.and_then(|r| self.world_to_cell(origin + axis * r))),
+            arc_in2,
+            arc_out2,
+            inner2,
+        })
     }
 
     /// The cells of the bounding box of the sector from `origin` about `bearing` with

@@ -351,65 +351,43 @@ pub fn grid(
             half_angle: deg.to_radians(),
         }),
     };
-    let update = match g.update.unwrap_or_else(|| default_grid_update(kind)) {
+    let name = g.update.unwrap_or_else(|| default_grid_update(kind));
+    let arc = g.conical.is_some() || g.conical_deg.is_some();
+    if name != GridUpdateName::Axis && arc {
+        if g.update.is_some() {
+            let arc = if g.conical_deg.is_some() {
+                "grid.conical_deg"
+            } else {
+                "grid.conical"
+            };
+            return Err(SectionError::new(
+                "grid.update",
+                None,
+                ScenarioErrorKind::Conflict,
+                format!(
+                    "give either grid.update = \"{}\" or `{arc}` (the old unweighted arc), \
+                     not both",
+                    name.name()
+                ),
+            ));
+        }
+    }
+    let update = match name {
+        // A default of "cone" or "bayes" gives way to the arc the file asks for.
+        _ if arc => GridUpdate::Axis,
         GridUpdateName::Axis => GridUpdate::Axis,
         GridUpdateName::Bayes => {
-            let arc = g.conical.is_some() || g.conical_deg.is_some();
-            if g.update.is_some() && arc {
-                let arc = if g.conical_deg.is_some() {
-                    "grid.conical_deg"
-                } else {
-                    "grid.conical"
-                };
-                return Err(SectionError::new(
-                    "grid.update",
-                    None,
-                    ScenarioErrorKind::Conflict,
-                    format!(
-                        "give either grid.update = \"bayes\" or `{arc}` (the old unweighted \
-                         arc), not both"
-                    ),
-                ));
-            }
-            if arc {
-                // A default of "bayes" gives way to the arc the file asks for.
-                GridUpdate::Axis
-            } else {
-                let d = BayesUpdate::default();
-                GridUpdate::Bayes(BayesUpdate {
-                    half_angle,
-                    p_detect: g.p_detect.unwrap_or(d.p_detect),
-                    p_false: g.p_false.unwrap_or(d.p_false),
-                    prior: g.prior.unwrap_or(d.prior),
-                    clear_range: g.clear_range.unwrap_or(d.clear_range),
-                    ..d
-                })
-            }
+            let d = BayesUpdate::default();
+            GridUpdate::Bayes(BayesUpdate {
+                half_angle,
+                p_detect: g.p_detect.unwrap_or(d.p_detect),
+                p_false: g.p_false.unwrap_or(d.p_false),
+                prior: g.prior.unwrap_or(d.prior),
+                clear_range: g.clear_range.unwrap_or(d.clear_range),
+                ..d
+            })
         }
-        GridUpdateName::Cone => {
-            if g.update.is_some() && (g.conical.is_some() || g.conical_deg.is_some()) {
-                let arc = if g.conical_deg.is_some() {
-                    "grid.conical_deg"
-                } else {
-                    "grid.conical"
-                };
-                return Err(SectionError::new(
-                    "grid.update",
-                    None,
-                    ScenarioErrorKind::Conflict,
-                    format!(
-                        "give either grid.update = \"cone\" or `{arc}` (the old unweighted \
-                         arc), not both"
-                    ),
-                ));
-            }
-            if g.conical.is_some() || g.conical_deg.is_some() {
-                // A default of "cone" gives way to the arc the file asks for.
-                GridUpdate::Axis
-            } else {
-                GridUpdate::Cone(ConeUpdate { half_angle })
-            }
-        }
+        GridUpdateName::Cone => GridUpdate::Cone(ConeUpdate { half_angle }),
     };
     let bayes = matches!(update, GridUpdate::Bayes(_));
     let truth = g.source == Some(GridSourceName::Truth);
