@@ -353,24 +353,22 @@ pub fn grid(
     };
     let name = g.update.unwrap_or_else(|| default_grid_update(kind));
     let arc = g.conical.is_some() || g.conical_deg.is_some();
-    if name != GridUpdateName::Axis && arc {
-        if g.update.is_some() {
-            let arc = if g.conical_deg.is_some() {
-                "grid.conical_deg"
-            } else {
-                "grid.conical"
-            };
-            return Err(SectionError::new(
-                "grid.update",
-                None,
-                ScenarioErrorKind::Conflict,
-                format!(
-                    "give either grid.update = \"{}\" or `{arc}` (the old unweighted arc), \
-                     not both",
-                    name.name()
-                ),
-            ));
-        }
+    if name != GridUpdateName::Axis && arc && g.update.is_some() {
+        let arc = if g.conical_deg.is_some() {
+            "grid.conical_deg"
+        } else {
+            "grid.conical"
+        };
+        return Err(SectionError::new(
+            "grid.update",
+            None,
+            ScenarioErrorKind::Conflict,
+            format!(
+                "give either grid.update = \"{}\" or `{arc}` (the old unweighted arc), \
+                 not both",
+                name.name()
+            ),
+        ));
     }
     let update = match name {
         // A default of "cone" or "bayes" gives way to the arc the file asks for.
