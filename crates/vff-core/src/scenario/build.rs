@@ -408,7 +408,7 @@ mod tests {
     use super::*;
     use crate::control::ControllerParams;
     use crate::escape::EscapeMode;
-    use crate::grid::{ConeUpdate, GridUpdate};
+    use crate::grid::{ConeUpdate, GridSource, GridUpdate};
     use crate::vff::VffParams;
 
     #[test]
@@ -595,5 +595,56 @@ mod tests {
         )
         .unwrap();
         assert!(matches!(s.navigator.grid.update, GridUpdate::Cone(_)));
+    }
+
+    #[test]
+    fn the_bayesian_keys_are_read_checked_and_named_where_they_are_wrong() {
+        let s = setup_of(
+            "[target]\nposition = [2, 0]\n[grid]\nupdate = \"bayes\"\np_detect = 0.7\np_false = 0.1\nprior = 0.3\nclear_range = 2.5\noccupied_cv = 9\n",
+        )
+        .unwrap();
+        let GridUpdate::Bayes(b) = s.navigator.grid.update else {
+            panic!("expected the Bayesian update");
+        };
+        assert_eq!(
+            (b.p_detect, b.p_false, b.prior, b.clear_range),
+            (0.7, 0.1, 0.3, 2.5)
+        );
+        assert_eq!(s.navigator.grid.occupied_cv, 9);
+        // A value out of range: the key, its line and column.
+        let e = setup_of("[target]\nposition = [2, 0]\n[grid]\nprior = 1.5\n").unwrap_err();
+        assert_eq!(
+            (e.key.as_str(), e.line, e.column),
+            ("grid.prior", Some(4), Some(9))
+        );
+        let e = setup_of("[target]\nposition = [2, 0]\n[grid]\noccupied_cv = 16\n").unwrap_err();
+        assert_eq!((e.key.as_str(), e.line), ("grid.occupied_cv", Some(4)));
+        // A Bayesian key with another update says so, where it is written.
+        let e =
+            setup_of("[target]\nposition = [2, 0]\n[grid]\nupdate = \"cone\"\np_detect = 0.7\n")
+                .unwrap_err();
+        assert_eq!(
+            (e.key.as_str(), e.line, e.kind.clone()),
+            ("grid.p_detect", Some(5), ScenarioErrorKind::Conflict)
+        );
+        assert!(e.to_string().contains("grid.update = \"bayes\""), "{e}");
+        // The oracle with the ideal sensor writes the rays' cells; with a sonar its cone.
+        let s = setup_of(
+            "[target]\nposition = [2, 0]\n[sensor]\nkind = \"ideal\"\n[grid]\nsource = \"truth\"\n",
+        )
+        .unwrap();
+        assert_eq!(
+            s.navigator.grid.source,
+            GridSource::Truth { half_angle: 0.0 }
+        );
+        let s = setup_of("[target]\nposition = [2, 0]\n[grid]\nsource = \"truth\"\n").unwrap();
+        assert_eq!(
+            s.navigator.grid.source,
+            GridSource::Truth {
+                half_angle: 0.5 * SonarModel::default().beam_width
+            }
+        );
+        let e = setup_of("[target]\nposition = [2, 0]\n[grid]\nsource = \"oracle\"\n").unwrap_err();
+        assert_eq!((e.key.as_str(), e.line), ("grid.source", Some(4)));
     }
 }
