@@ -25,6 +25,8 @@ pub(super) struct Evidence {
     /// Clamps of the log-odds.
     pub(super) min: f32,
     pub(super) max: f32,
+    /// Recent echoes, for triangulation.
+    pub(super) recent: super::triangulate::Recent,
     /// The arc of the reading in progress: (cell index, `p_detect * gain`, log-odds change);
     /// allocated at set-up for an arc across the whole map.
     arc: Vec<(u32, f64, f64)>,
@@ -50,6 +52,7 @@ impl Evidence {
             view_start: f64::NAN,
             min: limits.logodds_min,
             max: limits.logodds_max,
+            recent: super::triangulate::Recent::default(),
             arc: Vec::with_capacity(4 * (cfg.width + cfg.height)),
         })
     }
@@ -60,6 +63,7 @@ impl Evidence {
         self.free_view.fill(0);
         self.occupied_view.fill(0);
         self.view = 0;
+        self.recent = super::triangulate::Recent::default();
     }
 
     /// Start a new viewpoint when the sensor at `origin` (m) has left the current one's cell

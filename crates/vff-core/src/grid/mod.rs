@@ -22,13 +22,16 @@
 //! loses [`GridConfig::decrement`] (-1), and values saturate at `0` and `cv_max` (15). The
 //! optional [`ConicalUpdate`] spreads the same rule unweighted over the whole beam, the
 //! optional [`GridUpdate::Cone`] ([`ConeUpdate`]) weights it by the beam pattern
-//! ([`crate::beam`]), and the optional [`Decay`] lets old evidence fade with time
+//! ([`crate::beam`]), [`GridUpdate::Bayes`] ([`BayesUpdate`]) keeps log-odds evidence
+//! that tells unknown from free, and the optional [`Decay`] lets old evidence fade with time
 //! ([`CertaintyGrid::apply_decay`]).
 //!
 //! # Files
 //! One file per concern: `config` (the parameters and their validation), `ray` (the cells a
 //! segment crosses), one file per update rule (`axis`: HIMM along the axis and its
-//! unweighted arc; `cone`: the beam-aware cone), and `decay`.
+//! unweighted arc; `cone`: the beam-aware cone; `bayes`: log-odds evidence with an unknown
+//! state, and `triangulate`, its points where the arcs meet), `truth` (the simulator's
+//! oracle) and `decay`.
 
 use alloc::vec;
 use alloc::vec::Vec;
@@ -46,10 +49,12 @@ mod ray;
 mod tests;
 #[cfg(test)]
 mod tests_bayes;
+mod triangulate;
 mod truth;
 
 pub use config::{
     BayesUpdate, ConeUpdate, ConicalUpdate, Decay, GridConfig, GridSource, GridUpdate,
+    Triangulation,
 };
 pub use ray::{RayCell, RayCells};
 
@@ -432,6 +437,9 @@ impl CertaintyGrid {
         match (self.cfg.update, self.cfg.conical) {
             (GridUpdate::Bayes(b), _) => {
                 self.update_bayes(b, origin, bearing, echo, max_range, time);
+                if let (Some(r), Some(t)) = (echo, b.triangulation) {
+                    self.triangulate(t, origin, bearing, r, time, b.half_angle);
+                }
             }
             (GridUpdate::Cone(cone), _) => {
                 self.update_cone_weighted(cone, origin, bearing, echo, max_range);

@@ -436,3 +436,54 @@ fn zz_debug_wall() {
         std::println!("{j}: best {:.3} at {:.2},{:.2}", best.0, c.x, c.y);
     }
 }
+
+/// A post seen by the sonar from three poses 0.3 m apart, each reading aimed 15 degrees off
+/// it: the arcs meet at the post, and with triangulation the most likely cell lies within
+/// one cell of the post's facing side; without it the echoes stay spread over their arcs.
+#[test]
+fn a_post_is_triangulated_within_one_cell_from_three_poses() {
+    let post = Vec2::new(0.3, 2.0);
+    let world = posts(&[post]);
+    let sonar = SonarModel::default();
+    let run = |triangulation: Option<Triangulation>| {
+        let mut g = grid(GridUpdate::Bayes(BayesUpdate {
+            triangulation,
+            ..BayesUpdate::default()
+        }));
+        let mut rng = SimRng::new(5);
+        for (k, x) in [-0.3, 0.0, 0.3].into_iter().enumerate() {
+            let p = Vec2::new(x, 0.0);
+            let d = post - p;
+            let bearing = libm::atan2(d.y, d.x) + 15f64.to_radians();
+            let t = 2.0 * k as f64;
+            let r = sonar.measure(&world, p, bearing, t, &mut rng);
+            assert!(r.is_some(), "the post answers from {p:?}");
+            g.update_reading(p, bearing, r, sonar.max_range, t);
+        }
+        // The most likely cell.
+        let mut best = (f32::NEG_INFINITY, Vec2::zeros());
+        let l = g.logodds().unwrap();
+        for iy in 0..g.height() {
+            for ix in 0..g.width() {
+                let v = l[iy * g.width() + ix];
+                if v > best.0 {
+                    best = (v, g.cell_center(ix, iy));
+                }
+            }
+        }
+        let (ix, iy) = g.world_to_cell(best.1).unwrap();
+        (best.1, g.probability(ix, iy).unwrap())
+    };
+    let (at, p) = run(Some(Triangulation::default()));
+    let facing = post - Vec2::new(0.0, POST);
+    assert!(
+        (at - facing).norm() <= 0.1 * core::f64::consts::SQRT_2 + 1e-9,
+        "the triangulated cell {at:?} is within a cell of the post's face {facing:?}"
+    );
+    assert!(p > 0.5, "and more likely occupied than not: {p}");
+    let (_, p_arcs) = run(None);
+    assert!(
+        p_arcs < p,
+        "the arcs alone claim less: {p_arcs} against {p}"
+    );
+}

@@ -611,6 +611,12 @@ mod tests {
             (0.7, 0.1, 0.3, 2.5)
         );
         assert_eq!(s.navigator.grid.occupied_cv, 9);
+        assert_eq!(b.triangulation, None, "off by default");
+        let s = setup_of("[target]\nposition = [2, 0]\n[grid]\ntriangulate = true\n").unwrap();
+        assert!(matches!(
+            s.navigator.grid.update,
+            GridUpdate::Bayes(b) if b.triangulation == Some(crate::grid::Triangulation::default())
+        ));
         // A value out of range: the key, its line and column.
         let e = setup_of("[target]\nposition = [2, 0]\n[grid]\nprior = 1.5\n").unwrap_err();
         assert_eq!(

@@ -493,6 +493,9 @@ section! {
         /// `"bayes"`: on-axis range (m) out to which a small reflector answers; free evidence
         /// reaches it times the beam gain. Default: `sensor.max_range`.
         clear_range: f64,
+        /// `"bayes"`: triangulate point-like reflectors where the arcs of echoes from
+        /// different places meet ([`crate::grid::Triangulation`]). Default false.
+        triangulate: bool,
         /// CV removed per decay interval; giving it (or `decay_interval`) enables decay.
         decay_amount: i64,
         /// Decay interval, s.

@@ -44,6 +44,7 @@ use crate::control::{ControllerParams, ObstacleSlowdown};
 use crate::escape::{EscapeConfig, EscapeMode};
 use crate::grid::{
     BayesUpdate, ConeUpdate, ConicalUpdate, Decay, GridConfig, GridSource, GridUpdate,
+    Triangulation,
 };
 use crate::math::Vec2;
 use crate::navigator::Method;
@@ -382,6 +383,10 @@ pub fn grid(
                 p_false: g.p_false.unwrap_or(d.p_false),
                 prior: g.prior.unwrap_or(d.prior),
                 clear_range: g.clear_range.unwrap_or(d.clear_range),
+                triangulation: match g.triangulate {
+                    Some(true) => Some(Triangulation::default()),
+                    _ => None,
+                },
                 ..d
             })
         }
@@ -394,6 +399,7 @@ pub fn grid(
         ("grid.p_false", g.p_false.is_some(), bayes),
         ("grid.prior", g.prior.is_some(), bayes),
         ("grid.clear_range", g.clear_range.is_some(), bayes),
+        ("grid.triangulate", g.triangulate.is_some(), bayes),
         ("grid.occupied_cv", g.occupied_cv.is_some(), bayes || truth),
     ] {
         if given && !applies {
