@@ -52,7 +52,7 @@ use alloc::vec;
 use alloc::vec::Vec;
 use core::f64::consts::{FRAC_PI_2, SQRT_2};
 
-use crate::grid::CertaintyGrid;
+use crate::grid::{CertaintyGrid, sector_extent};
 use crate::math::{Vec2, floor, sin_cos};
 use crate::metrics::Sample;
 use crate::navigator::Navigator;
@@ -155,8 +155,7 @@ pub struct MapScore<'w> {
     /// The grid's geometry (its CVs are never read).
     geometry: CertaintyGrid,
     half_angle: f64,
-    /// `cos` of the half-angle and its square, for the sector test.
-    cos_half: f64,
+    /// `cos^2` of the half-angle, for the sector test.
     cos2_half: f64,
     max_range: f64,
     covered: Vec<bool>,
@@ -218,7 +217,6 @@ impl<'w> MapScore<'w> {
             statics,
             geometry: grid.clone(),
             half_angle,
-            cos_half,
             cos2_half: cos_half * cos_half,
             max_range,
             covered: vec![false; n],
@@ -374,29 +372,7 @@ impl<'w> MapScore<'w> {
         bearing: f64,
         reach: f64,
     ) -> Option<(usize, usize, usize, usize)> {
-        let (sin_b, cos_b) = sin_cos(bearing);
-        let axis = Vec2::new(cos_b, sin_b);
-        let mut lo = origin;
-        let mut hi = origin;
-        let mut grow = |p: Vec2| {
-            lo = Vec2::new(lo.x.min(p.x), lo.y.min(p.y));
-            hi = Vec2::new(hi.x.max(p.x), hi.y.max(p.y));
-        };
-        for edge in [bearing - self.half_angle, bearing + self.half_angle] {
-            let (se, ce) = sin_cos(edge);
-            grow(origin + Vec2::new(ce, se) * reach);
-        }
-        for e in [
-            Vec2::new(1.0, 0.0),
-            Vec2::new(0.0, 1.0),
-            Vec2::new(-1.0, 0.0),
-            Vec2::new(0.0, -1.0),
-        ] {
-            // The arc reaches direction `e` when `e` lies in the cone (a hair wide).
-            if axis.dot(&e) >= self.cos_half - 1e-12 {
-                grow(origin + e * reach);
-            }
-        }
+        let (lo, hi) = sector_extent(origin, bearing, self.half_angle, self.cos2_half, reach);
         self.cell_box(lo, hi)
     }
 

@@ -510,29 +510,7 @@ impl CertaintyGrid {
         reach: f64,
     ) -> Option<(usize, usize, usize, usize)> {
         let s = self.cfg.cell_size;
-        let (sin_b, cos_b) = sin_cos(bearing);
-        let axis = Vec2::new(cos_b, sin_b);
-        let mut lo = origin;
-        let mut hi = origin;
-        let mut grow = |p: Vec2| {
-            lo = Vec2::new(lo.x.min(p.x), lo.y.min(p.y));
-            hi = Vec2::new(hi.x.max(p.x), hi.y.max(p.y));
-        };
-        for edge in [bearing - half_angle, bearing + half_angle] {
-            let (se, ce) = sin_cos(edge);
-            grow(origin + Vec2::new(ce, se) * reach);
-        }
-        for e in [
-            Vec2::new(1.0, 0.0),
-            Vec2::new(0.0, 1.0),
-            Vec2::new(-1.0, 0.0),
-            Vec2::new(0.0, -1.0),
-        ] {
-            let c = axis.dot(&e);
-            if c >= 0.0 && c * c >= cos2 {
-                grow(origin + e * reach);
-            }
-        }
+        let (lo, hi) = sector_extent(origin, bearing, half_angle, cos2, reach);
         let o = self.cfg.origin;
         let clip = |lo: f64, hi: f64, org: f64, n: usize| -> Option<(usize, usize)> {
             let i0 = floor((lo - org) / s).max(0.0);
@@ -547,4 +525,41 @@ impl CertaintyGrid {
         let (y0, y1) = clip(lo.y, hi.y, o.y, self.cfg.height)?;
         Some((x0, x1, y0, y1))
     }
+}
+
+/// The axis-aligned box (lower-left, upper-right corners, m) of the sector from `origin`
+/// about `bearing` with half-angle `half_angle` (whose `cos^2` is `cos2`) out to `reach`
+/// metres: the apex, the two edge end points and every axis-aligned extreme point of the arc
+/// that lies inside the cone (a hair wide, so a box never misses a cell at the edge).
+pub(crate) fn sector_extent(
+    origin: Vec2,
+    bearing: f64,
+    half_angle: f64,
+    cos2: f64,
+    reach: f64,
+) -> (Vec2, Vec2) {
+    let (sin_b, cos_b) = sin_cos(bearing);
+    let axis = Vec2::new(cos_b, sin_b);
+    let mut lo = origin;
+    let mut hi = origin;
+    let mut grow = |p: Vec2| {
+        lo = Vec2::new(lo.x.min(p.x), lo.y.min(p.y));
+        hi = Vec2::new(hi.x.max(p.x), hi.y.max(p.y));
+    };
+    for edge in [bearing - half_angle, bearing + half_angle] {
+        let (se, ce) = sin_cos(edge);
+        grow(origin + Vec2::new(ce, se) * reach);
+    }
+    for e in [
+        Vec2::new(1.0, 0.0),
+        Vec2::new(0.0, 1.0),
+        Vec2::new(-1.0, 0.0),
+        Vec2::new(0.0, -1.0),
+    ] {
+        let c = axis.dot(&e);
+        if c >= 0.0 && c * c >= cos2 - 1e-12 {
+            grow(origin + e * reach);
+        }
+    }
+    (lo, hi)
 }
